@@ -1,0 +1,27 @@
+"""ament_python package haql_core."""
+from setuptools import find_packages, setup
+
+PACKAGE = "haql_core"
+
+setup(
+    name=PACKAGE,
+    version="0.1.0",
+    packages=find_packages(exclude=["test"]),
+    # Package data (maps, URDF, ...) lives inside the python package and is listed here.
+    package_data={PACKAGE: []},
+    data_files=[
+        ("share/ament_index/resource_index/packages", ["resource/" + PACKAGE]),
+        ("share/" + PACKAGE, ["package.xml"]),
+    ],
+    install_requires=["setuptools"],
+    zip_safe=False,
+    maintainer="HAQL developers",
+    maintainer_email="dev@haql.local",
+    description=open("package.xml").read().split("<description>")[1].split("</description>")[0],
+    license="Apache-2.0",
+    entry_points={
+        "console_scripts": [
+            "haql-grid = haql_core.cli:main"
+        ],
+    },
+)
