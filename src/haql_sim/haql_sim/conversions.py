@@ -1,0 +1,107 @@
+"""Conversions between the simulator core types and ROS messages (no logic, no node)."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+from builtin_interfaces.msg import Time
+from geometry_msgs.msg import Pose2D as Pose2DMsg
+from haql_core.occupancy_map import OccupancyMap
+from nav_msgs.msg import OccupancyGrid, Odometry
+from rosgraph_msgs.msg import Clock
+
+from haql_msgs.msg import SonarArray
+
+from .core import Pose2D
+
+__all__ = [
+    "clock_msg",
+    "occupancy_grid_msg",
+    "odometry_msg",
+    "pose2d_from_msg",
+    "pose2d_to_msg",
+    "sonar_msg",
+    "stamp_from_ns",
+    "stamp_to_ns",
+]
+
+MAP_FRAME, ODOM_FRAME, BASE_FRAME = "map", "odom", "base_link"
+
+
+def stamp_from_ns(ns: int) -> Time:
+    """builtin_interfaces/Time from integer nanoseconds."""
+    sec, nsec = divmod(int(ns), 1_000_000_000)
+    return Time(sec=sec, nanosec=nsec)
+
+
+def stamp_to_ns(stamp: Time) -> int:
+    """Integer nanoseconds from builtin_interfaces/Time."""
+    return int(stamp.sec) * 1_000_000_000 + int(stamp.nanosec)
+
+
+def pose2d_to_msg(pose: Pose2D) -> Pose2DMsg:
+    """geometry_msgs/Pose2D from a core pose."""
+    return Pose2DMsg(x=float(pose.x), y=float(pose.y), theta=float(pose.theta))
+
+
+def pose2d_from_msg(msg: Pose2DMsg) -> Pose2D:
+    """Core pose from geometry_msgs/Pose2D."""
+    return Pose2D(float(msg.x), float(msg.y), float(msg.theta))
+
+
+def odometry_msg(pose: Pose2D, stamp: Time, frame_id: str, covariance: np.ndarray | None = None) -> Odometry:
+    """nav_msgs/Odometry of a planar pose (child frame base_link); ``covariance`` is 3x3 over (x, y, theta).
+
+    The 6x6 pose covariance (x, y, z, roll, pitch, yaw) gets the planar block; z/roll/pitch are fixed
+    (variance 0). Twist is zero: the robot is at rest after every macro-action.
+    """
+    msg = Odometry()
+    msg.header.stamp = stamp
+    msg.header.frame_id = frame_id
+    msg.child_frame_id = BASE_FRAME
+    msg.pose.pose.position.x = float(pose.x)
+    msg.pose.pose.position.y = float(pose.y)
+    msg.pose.pose.orientation.z = math.sin(pose.theta / 2)
+    msg.pose.pose.orientation.w = math.cos(pose.theta / 2)
+    if covariance is not None:
+        cov6 = np.zeros((6, 6))
+        idx = [0, 1, 5]
+        cov6[np.ix_(idx, idx)] = covariance
+        msg.pose.covariance = cov6.ravel().tolist()
+    return msg
+
+
+def sonar_msg(ranges: np.ndarray, beam_angles: np.ndarray, cone_width: float, min_range: float,
+              max_range: float, stamp: Time) -> SonarArray:
+    """haql_msgs/SonarArray in base_link."""
+    msg = SonarArray()
+    msg.header.stamp = stamp
+    msg.header.frame_id = BASE_FRAME
+    msg.ranges = [float(r) for r in ranges]
+    msg.beam_angles = [float(a) for a in beam_angles]
+    msg.cone_width = float(cone_width)
+    msg.min_range = float(min_range)
+    msg.max_range = float(max_range)
+    return msg
+
+
+def occupancy_grid_msg(occ_map: OccupancyMap, stamp: Time) -> OccupancyGrid:
+    """nav_msgs/OccupancyGrid of a map (row-major from the lowest y, as the core array)."""
+    msg = OccupancyGrid()
+    msg.header.stamp = stamp
+    msg.header.frame_id = MAP_FRAME
+    msg.info.map_load_time = stamp
+    msg.info.resolution = float(occ_map.resolution)
+    msg.info.width = occ_map.cols
+    msg.info.height = occ_map.rows
+    msg.info.origin.position.x = float(occ_map.origin[0])
+    msg.info.origin.position.y = float(occ_map.origin[1])
+    msg.info.origin.orientation.w = 1.0
+    msg.data = occ_map.occupancy_values().ravel().tolist()
+    return msg
+
+
+def clock_msg(stamp: Time) -> Clock:
+    """rosgraph_msgs/Clock."""
+    return Clock(clock=stamp)

@@ -1,0 +1,292 @@
+"""numba kernels of the simulator, each with a plain-numpy reference (tests check that both agree).
+
+The walls are the axis-aligned boxes the pybullet world is built from (``World.boxes``), so casting the
+sonar rays against them in 2-D gives the same ranges as ``pybullet.rayTestBatch``, and a separating-axis
+test of the robot's rectangular footprint gives the same contacts as ``pybullet.getClosestPoints`` on the
+URDF (both tested), at a fraction of the cost: the walls are vertical prisms taller than the robot, the
+sonar rays are horizontal, and every collision shape of the URDF lies inside the body box's footprint.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+from numba import njit
+
+__all__ = [
+    "apply_sonar_noise",
+    "apply_sonar_noise_numpy",
+    "footprint_hits_boxes",
+    "footprint_hits_boxes_numpy",
+    "odometry_step",
+    "ray_box_fractions",
+    "ray_box_fractions_numpy",
+    "sonar_cone_ranges",
+    "sonar_cone_ranges_numpy",
+    "sweep_free_fraction",
+]
+
+
+@njit(cache=True)
+def ray_box_fractions(starts: np.ndarray, ends: np.ndarray, boxes: np.ndarray) -> np.ndarray:
+    """Fraction along each 2-D ray ``starts[k] -> ends[k]`` of its first entry into any box (1.0 if none).
+
+    Args:
+        starts, ends: float64[n, 2] ray end points.
+        boxes: float64[m, 4] boxes ``(x_min, y_min, x_max, y_max)``.
+
+    A ray that starts inside a box does not hit that box (as in Bullet's ray test).
+    """
+    n = starts.shape[0]
+    out = np.ones(n)
+    for k in range(n):
+        sx, sy = starts[k, 0], starts[k, 1]
+        dx, dy = ends[k, 0] - sx, ends[k, 1] - sy
+        best = 1.0
+        for b in range(boxes.shape[0]):
+            x0, y0, x1, y1 = boxes[b, 0], boxes[b, 1], boxes[b, 2], boxes[b, 3]
+            if x0 <= sx <= x1 and y0 <= sy <= y1:
+                continue
+            t_in, t_out = 0.0, best
+            if dx != 0.0:
+                a, c = (x0 - sx) / dx, (x1 - sx) / dx
+                if a > c:
+                    a, c = c, a
+                t_in, t_out = max(t_in, a), min(t_out, c)
+            elif not (x0 <= sx <= x1):
+                continue
+            if dy != 0.0:
+                a, c = (y0 - sy) / dy, (y1 - sy) / dy
+                if a > c:
+                    a, c = c, a
+                t_in, t_out = max(t_in, a), min(t_out, c)
+            elif not (y0 <= sy <= y1):
+                continue
+            if t_in <= t_out and t_in < best:
+                best = t_in
+        out[k] = best
+    return out
+
+
+def ray_box_fractions_numpy(starts: np.ndarray, ends: np.ndarray, boxes: np.ndarray) -> np.ndarray:
+    """Plain-numpy reference of :func:`ray_box_fractions` (vectorised slab test over rays x boxes)."""
+    s = starts[:, None, :]
+    d = (ends - starts)[:, None, :]
+    lo, hi = boxes[None, :, :2], boxes[None, :, 2:]
+    with np.errstate(divide="ignore", invalid="ignore"):
+        a, c = (lo - s) / d, (hi - s) / d
+    t0, t1 = np.minimum(a, c), np.maximum(a, c)
+    parallel = d == 0.0
+    inside_slab = (s >= lo) & (s <= hi)
+    t0 = np.where(parallel, np.where(inside_slab, -np.inf, np.inf), t0)
+    t1 = np.where(parallel, np.where(inside_slab, np.inf, -np.inf), t1)
+    t_in = np.maximum(t0.max(axis=2), 0.0)
+    t_out = np.minimum(t1.min(axis=2), 1.0)
+    start_inside = inside_slab.all(axis=2)
+    hit = (t_in <= t_out) & ~start_inside
+    return np.where(hit, t_in, 1.0).min(axis=1, initial=1.0)
+
+
+@njit(cache=True)
+def sonar_cone_ranges(
+    x: float, y: float, theta: float, starts_local: np.ndarray, dirs_local: np.ndarray,
+    rays_per_cone: int, max_range: float, boxes: np.ndarray,
+) -> np.ndarray:
+    """Exact (noise-free) range of each sonar cone: the shortest of its rays, ``max_range`` if no echo.
+
+    Args:
+        x, y, theta: robot pose in the map frame.
+        starts_local: float64[n, 2] ray origins (sonar mounts) in the robot frame, cone by cone.
+        dirs_local: float64[n, 2] unit ray directions in the robot frame.
+        rays_per_cone: rays per cone (``n = cones * rays_per_cone``).
+        max_range: ray length (m).
+        boxes: float64[m, 4] wall boxes.
+    """
+    c, s = math.cos(theta), math.sin(theta)
+    n = starts_local.shape[0]
+    starts = np.empty((n, 2))
+    ends = np.empty((n, 2))
+    for k in range(n):
+        lx, ly = starts_local[k, 0], starts_local[k, 1]
+        starts[k, 0] = x + c * lx - s * ly
+        starts[k, 1] = y + s * lx + c * ly
+        ux, uy = dirs_local[k, 0], dirs_local[k, 1]
+        ends[k, 0] = starts[k, 0] + max_range * (c * ux - s * uy)
+        ends[k, 1] = starts[k, 1] + max_range * (s * ux + c * uy)
+    frac = ray_box_fractions(starts, ends, boxes)
+    cones = n // rays_per_cone
+    out = np.empty(cones)
+    for i in range(cones):
+        m = 1.0
+        for j in range(rays_per_cone):
+            m = min(m, frac[i * rays_per_cone + j])
+        out[i] = m * max_range
+    return out
+
+
+def sonar_cone_ranges_numpy(x, y, theta, starts_local, dirs_local, rays_per_cone, max_range, boxes) -> np.ndarray:
+    """Plain-numpy reference of :func:`sonar_cone_ranges`."""
+    c, s = math.cos(theta), math.sin(theta)
+    rot = np.array([[c, -s], [s, c]])
+    starts = starts_local @ rot.T + np.array([x, y])
+    ends = starts + max_range * (dirs_local @ rot.T)
+    frac = ray_box_fractions_numpy(starts, ends, boxes)
+    return frac.reshape(-1, rays_per_cone).min(axis=1) * max_range
+
+
+@njit(cache=True)
+def apply_sonar_noise(
+    ranges: np.ndarray, normals: np.ndarray, uniforms: np.ndarray, noise_std: float, dropout_prob: float,
+    min_range: float, max_range: float,
+) -> np.ndarray:
+    """Sonar readings from exact ranges: echoes get Gaussian noise and are clipped to the range limits;
+    no echo, or a dropout (``uniforms < dropout_prob``), reads ``max_range``.
+
+    ``normals`` and ``uniforms`` are standard-normal and U(0, 1) draws, one per sonar.
+    """
+    out = np.empty(ranges.shape[0])
+    for k in range(ranges.shape[0]):
+        if ranges[k] >= max_range or uniforms[k] < dropout_prob:
+            out[k] = max_range
+        else:
+            out[k] = min(max(ranges[k] + noise_std * normals[k], min_range), max_range)
+    return out
+
+
+def apply_sonar_noise_numpy(ranges, normals, uniforms, noise_std, dropout_prob, min_range, max_range) -> np.ndarray:
+    """Plain-numpy reference of :func:`apply_sonar_noise`."""
+    out = np.clip(ranges + noise_std * normals, min_range, max_range)
+    out[(ranges >= max_range) | (uniforms < dropout_prob)] = max_range
+    return out
+
+
+@njit(cache=True)
+def footprint_hits_boxes(x: float, y: float, theta: float, half_length: float, half_width: float,
+                         boxes: np.ndarray) -> bool:
+    """True if the robot footprint (a rectangle centred at ``(x, y)``, heading ``theta``) touches any box.
+
+    Separating-axis test of the rotated rectangle against each axis-aligned box; touching counts as contact.
+    """
+    c, s = math.cos(theta), math.sin(theta)
+    ac, as_ = abs(c), abs(s)
+    ext_x = half_length * ac + half_width * as_  # half extents of the footprint along the world axes
+    ext_y = half_length * as_ + half_width * ac
+    for b in range(boxes.shape[0]):
+        bx, by = 0.5 * (boxes[b, 2] - boxes[b, 0]), 0.5 * (boxes[b, 3] - boxes[b, 1])
+        dx, dy = 0.5 * (boxes[b, 0] + boxes[b, 2]) - x, 0.5 * (boxes[b, 1] + boxes[b, 3]) - y
+        if abs(dx) > bx + ext_x or abs(dy) > by + ext_y:
+            continue
+        if abs(dx * c + dy * s) > half_length + bx * ac + by * as_:
+            continue
+        if abs(-dx * s + dy * c) > half_width + bx * as_ + by * ac:
+            continue
+        return True
+    return False
+
+
+def footprint_hits_boxes_numpy(x, y, theta, half_length, half_width, boxes) -> bool:
+    """Plain-numpy reference of :func:`footprint_hits_boxes`: exact polygon overlap via shapely-free SAT on
+    the corner points (project both shapes' corners on the 4 candidate axes)."""
+    c, s = math.cos(theta), math.sin(theta)
+    corners = np.array([[x + c * a - s * b, y + s * a + c * b]
+                        for a in (-half_length, half_length) for b in (-half_width, half_width)])
+    axes = np.array([[1.0, 0.0], [0.0, 1.0], [c, s], [-s, c]])
+    for x0, y0, x1, y1 in boxes:
+        box = np.array([[x0, y0], [x0, y1], [x1, y0], [x1, y1]])
+        pr, pb_ = corners @ axes.T, box @ axes.T
+        separated = (pr.max(axis=0) < pb_.min(axis=0)) | (pb_.max(axis=0) < pr.min(axis=0))
+        if not separated.any():
+            return True
+    return False
+
+
+@njit(cache=True)
+def sweep_free_fraction(x0: float, y0: float, t0: float, dx: float, dy: float, dtheta: float, n: int,
+                        length: float, tol: float, half_length: float, half_width: float,
+                        boxes: np.ndarray) -> float:
+    """Largest fraction ``s`` of the motion ``pose(s) = (x0 + s dx, y0 + s dy, t0 + s dtheta)`` that is free.
+
+    The path is checked at ``n`` equally spaced sub-steps; at the first contact the free fraction is found by
+    bisection until the bracket is shorter than ``tol`` (in units of ``length``, the path length in metres).
+    Returns 1.0 when the whole motion is free.
+    """
+    s_prev = 0.0
+    for k in range(1, n + 1):
+        s = k / n
+        if footprint_hits_boxes(x0 + s * dx, y0 + s * dy, t0 + s * dtheta, half_length, half_width, boxes):
+            lo, hi = s_prev, s
+            while (hi - lo) * length > tol:
+                mid = 0.5 * (lo + hi)
+                if footprint_hits_boxes(x0 + mid * dx, y0 + mid * dy, t0 + mid * dtheta, half_length,
+                                        half_width, boxes):
+                    hi = mid
+                else:
+                    lo = mid
+            return lo
+        s_prev = s
+    return 1.0
+
+
+@njit(cache=True)
+def _wrap(a: float) -> float:
+    """Wrap to (-pi, pi] (as haql_sim.odometry.wrap_angle, up to rounding)."""
+    w = math.atan2(math.sin(a), math.cos(a))
+    return w + 2.0 * math.pi if w <= -math.pi else w
+
+
+@njit(cache=True)
+def odometry_step(before: np.ndarray, after: np.ndarray, odom: np.ndarray, cov: np.ndarray,
+                  alphas: np.ndarray, z: np.ndarray):
+    """One dead-reckoning update: noisy increment of the true motion ``before -> after`` applied to ``odom``.
+
+    The fused form of :func:`haql_sim.odometry.decompose_motion`, :func:`~haql_sim.odometry.sample_odometry`
+    (with the standard-normal draws ``z[3]`` passed in), :func:`~haql_sim.odometry.compose` and
+    :func:`~haql_sim.odometry.propagate_covariance` (Thrun et al. 2005, Table 5.6), which are its reference.
+    Returns ``(new_odom[3], new_cov[3, 3])``; a zero motion leaves both unchanged.
+    """
+    x0, y0, t0 = before[0], before[1], before[2]
+    dx, dy = after[0] - x0, after[1] - y0
+    trans = math.sqrt(dx * dx + dy * dy)
+    if trans < 1e-6:
+        rot1, trans = 0.0, 0.0
+        rot2 = _wrap(after[2] - t0)
+    else:
+        rot1 = _wrap(math.atan2(dy, dx) - t0)
+        if abs(rot1) > math.pi / 2:
+            rot1 = _wrap(rot1 - math.pi)
+            trans = -trans
+        rot2 = _wrap(after[2] - t0 - rot1)
+    if rot1 == 0.0 and trans == 0.0 and rot2 == 0.0:
+        return odom.copy(), cov.copy()
+    a1, a2, a3, a4 = alphas[0], alphas[1], alphas[2], alphas[3]
+    r1, t, r2 = rot1, trans, rot2
+    v1 = a1 * r1 * r1 + a2 * t * t
+    v2 = a3 * t * t + a4 * (r1 * r1 + r2 * r2)
+    v3 = a1 * r2 * r2 + a2 * t * t
+    r1 += math.sqrt(v1) * z[0]
+    t += math.sqrt(v2) * z[1]
+    r2 += math.sqrt(v3) * z[2]
+    # covariance at the noisy increment (as propagate_covariance)
+    m1 = a1 * r1 * r1 + a2 * t * t
+    m2 = a3 * t * t + a4 * (r1 * r1 + r2 * r2)
+    m3 = a1 * r2 * r2 + a2 * t * t
+    h = odom[2] + r1
+    c, s = math.cos(h), math.sin(h)
+    ga, gb = -t * s, t * c
+    xx, xy, xt = cov[0, 0], cov[0, 1], cov[0, 2]
+    yy, yt, tt = cov[1, 1], cov[1, 2], cov[2, 2]
+    r00, r01, r02 = xx + ga * xt, xy + ga * yt, xt + ga * tt
+    r11, r12 = yy + gb * yt, yt + gb * tt
+    new_cov = np.empty((3, 3))
+    new_cov[0, 0] = r00 + ga * r02 + ga * ga * m1 + c * c * m2
+    new_cov[0, 1] = new_cov[1, 0] = r01 + gb * r02 + ga * gb * m1 + c * s * m2
+    new_cov[0, 2] = new_cov[2, 0] = r02 + ga * m1
+    new_cov[1, 1] = r11 + gb * r12 + gb * gb * m1 + s * s * m2
+    new_cov[1, 2] = new_cov[2, 1] = r12 + gb * m1
+    new_cov[2, 2] = tt + m1 + m3
+    new_odom = np.empty(3)
+    new_odom[0] = odom[0] + t * c
+    new_odom[1] = odom[1] + t * s
+    new_odom[2] = _wrap(h + r2)
+    return new_odom, new_cov

@@ -1,0 +1,141 @@
+"""ROS 2 node ``simulator``: a thin wrapper around :class:`haql_sim.core.Simulator`.
+
+Services ``execute_action`` (haql_msgs/srv/ExecuteAction) and ``reset`` (haql_msgs/srv/ResetRobot); topics
+``sonar``, ``odom``, ``ground_truth``, ``clock`` (all messages of one action carry the stamp that
+``execute_action`` returns) and ``map`` (transient local). Parameters = the fields of
+:class:`haql_sim.core.SimConfig`. Reference: ``src/haql_sim/README.md``.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+
+from haql_ros.node_main import UsageError, main_wrapper
+from haql_ros.qos import LATCHED, RELIABLE
+from nav_msgs.msg import OccupancyGrid, Odometry
+from rcl_interfaces.msg import (
+    FloatingPointRange,
+    IntegerRange,
+    ParameterDescriptor,
+    SetParametersResult,
+)
+from rclpy.exceptions import ParameterException
+from rclpy.node import Node
+from rosgraph_msgs.msg import Clock
+
+from haql_msgs.msg import SonarArray
+from haql_msgs.srv import ExecuteAction, ResetRobot
+
+from . import conversions as conv
+from .core import ActionResult, SimConfig, SimError, Simulator, config_from_dict
+
+__all__ = ["SimulatorNode", "main"]
+
+
+def _descriptor(name: str, meta: dict) -> ParameterDescriptor:
+    d = ParameterDescriptor(name=name, description=meta["doc"], read_only=meta["read_only"])
+    lo, hi = meta["range"]
+    if meta["choices"]:
+        d.additional_constraints = "one of: " + ", ".join(meta["choices"])
+    if lo is not None:
+        if meta["type"] is int:
+            d.integer_range = [IntegerRange(from_value=int(lo), to_value=int(hi), step=1)]
+        else:
+            d.floating_point_range = [FloatingPointRange(from_value=float(lo), to_value=float(hi), step=0.0)]
+    return d
+
+
+class SimulatorNode(Node):
+    """The simulator node (see the module docstring)."""
+
+    def __init__(self):
+        super().__init__("simulator")
+        self._fields = SimConfig.describe()
+        values = {}
+        try:
+            for name, meta in self._fields.items():
+                values[name] = self.declare_parameter(name, meta["default"], _descriptor(name, meta)).value
+        except (ParameterException, TypeError, ValueError) as exc:
+            raise UsageError(f"parameter: {exc}".splitlines()[0]) from None
+        # rclpy silently ignores overrides of undeclared parameters: a typo must not go unnoticed
+        unknown = sorted(set(getattr(self, "_parameter_overrides", {})) - set(self._fields) - {"use_sim_time"})
+        if unknown:
+            raise UsageError(f"unknown parameter(s): {', '.join(unknown)} (see src/haql_sim/README.md)")
+        try:
+            self.sim = Simulator(config_from_dict(values))
+        except SimError as exc:
+            raise UsageError(str(exc)) from None
+        self.add_on_set_parameters_callback(self._on_set_parameters)
+        self.pub_sonar = self.create_publisher(SonarArray, "sonar", RELIABLE)
+        self.pub_odom = self.create_publisher(Odometry, "odom", RELIABLE)
+        self.pub_truth = self.create_publisher(Odometry, "ground_truth", RELIABLE)
+        self.pub_clock = self.create_publisher(Clock, "clock", RELIABLE)
+        self.pub_map = self.create_publisher(OccupancyGrid, "map", LATCHED)
+        self.create_service(ExecuteAction, "execute_action", self._on_execute)
+        self.create_service(ResetRobot, "reset", self._on_reset)
+        first = self.sim.reset()
+        self.pub_map.publish(conv.occupancy_grid_msg(self.sim.map, conv.stamp_from_ns(first.time_ns)))
+        self._publish(first)
+        self.get_logger().info(
+            f"simulator ready: backend={self.sim.config.backend} map={self.sim.map.source} seed={self.sim.config.seed}"
+        )
+
+    # ------------------------------------------------------------------------------------ callbacks
+    def _on_set_parameters(self, params) -> SetParametersResult:
+        changes = {p.name: p.value for p in params if p.name in self._fields}
+        if not changes:
+            return SetParametersResult(successful=True)
+        try:
+            new = config_from_dict({**dataclasses.asdict(self.sim.config), **changes})
+            self.sim.reconfigure(new)
+        except (SimError, TypeError) as exc:
+            return SetParametersResult(successful=False, reason=str(exc))
+        return SetParametersResult(successful=True)
+
+    def _on_execute(self, request, response):
+        try:
+            result = self.sim.execute(request.action)
+        except SimError as exc:
+            response.success, response.message = False, str(exc)
+            return response
+        stamp = self._publish(result)
+        response.success = True
+        response.bumped = result.bumped
+        response.step = result.step
+        response.stamp = stamp
+        return response
+
+    def _on_reset(self, request, response):
+        try:
+            pose = None if request.random_pose else conv.pose2d_from_msg(request.pose)
+            result = self.sim.reset(pose)
+        except SimError as exc:
+            response.success, response.message = False, str(exc)
+            return response
+        response.stamp = self._publish(result)
+        response.success = True
+        response.pose = conv.pose2d_to_msg(result.true_pose)
+        return response
+
+    # ------------------------------------------------------------------------------------- helpers
+    def _publish(self, result: ActionResult):
+        """Publish clock, sonar, odom and ground truth of one action with one stamp; return the stamp."""
+        stamp = conv.stamp_from_ns(result.time_ns)
+        sim = self.sim
+        self.pub_clock.publish(conv.clock_msg(stamp))
+        self.pub_sonar.publish(conv.sonar_msg(result.ranges, sim.sonar_mounts[:, 2], sim.sonar_cone_width,
+                                              sim.sonar_min_range, sim.sonar_max_range, stamp))
+        self.pub_odom.publish(conv.odometry_msg(result.odom_pose, stamp, conv.ODOM_FRAME, result.odom_covariance))
+        self.pub_truth.publish(conv.odometry_msg(result.true_pose, stamp, conv.MAP_FRAME))
+        return stamp
+
+    def on_shutdown(self) -> None:
+        """Release the pybullet client (called by haql_ros.node_main.run_node)."""
+        self.sim.close()
+
+
+main = main_wrapper(SimulatorNode, name="simulator")
+
+
+if __name__ == "__main__":
+    main()
