@@ -1,4 +1,7 @@
 """ament_python package haql_core."""
+
+from pathlib import Path
+
 from setuptools import find_packages, setup
 
 PACKAGE = "haql_core"
@@ -8,7 +11,7 @@ setup(
     version="0.1.0",
     packages=find_packages(exclude=["test"]),
     # Package data (maps, URDF, ...) lives inside the python package and is listed here.
-    package_data={PACKAGE: []},
+    package_data={PACKAGE: ["maps/*.txt", "experiments/maps/*.txt"]},
     data_files=[
         ("share/ament_index/resource_index/packages", ["resource/" + PACKAGE]),
         ("share/" + PACKAGE, ["package.xml"]),
@@ -17,11 +20,13 @@ setup(
     zip_safe=False,
     maintainer="HAQL developers",
     maintainer_email="dev@haql.local",
-    description=open("package.xml").read().split("<description>")[1].split("</description>")[0],
+    description=Path(__file__)
+    .with_name("package.xml")
+    .read_text()
+    .split("<description>")[1]
+    .split("</description>")[0],
     license="Apache-2.0",
     entry_points={
-        "console_scripts": [
-            "haql-grid = haql_core.cli:main"
-        ],
+        "console_scripts": ["haql-grid = haql_core.cli:main"],
     },
 )
