@@ -1,0 +1,122 @@
+"""The one ``main()`` pattern for every HAQL node (as in ros2/examples, jazzy).
+
+Example::
+
+    def main(args=None):
+        return run_node(SimulatorNode, args=args)
+
+``run_node`` initializes rclpy, builds the node, spins it, and always destroys the node
+and shuts rclpy down. Ctrl-C (SIGINT), SIGTERM and ``ExternalShutdownException`` end the
+node cleanly with exit code 0; a :class:`FatalError` (or any exception while building the
+node) prints one line ``<node>: error: <message>`` and returns exit code 1 (2 for a
+:class:`UsageError`, i.e. a user mistake such as a bad parameter). Any other exception also
+gives one line and exit code 1; set ``HAQL_TRACEBACK=1`` to get the traceback as well.
+"""
+
+from __future__ import annotations
+
+import os
+import signal
+import sys
+import traceback
+from typing import Callable, Optional, Sequence
+
+import rclpy
+from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
+from rclpy.node import Node
+
+
+class FatalError(RuntimeError):
+    """A node cannot continue; ``run_node`` prints the message in one line and exits 1."""
+
+
+class UsageError(FatalError):
+    """A user mistake (bad parameter, missing file); ``run_node`` exits 2."""
+
+
+def _install_polite_signal_handlers() -> None:
+    """Make the first SIGINT/SIGTERM only shut rclpy down, never raise inside a callback.
+
+    rclpy's signal handler shuts the context down (the executor then leaves ``spin`` with
+    ``ExternalShutdownException`` between callbacks) and chains to the Python handler it found;
+    Python's default SIGINT handler would raise ``KeyboardInterrupt`` at an arbitrary bytecode,
+    e.g. half-way through writing a record. So the handler installed here ignores the first
+    signal (rclpy's shutdown ends the node) and raises ``KeyboardInterrupt`` only on a second one,
+    as an escape hatch from a callback that never returns.
+    """
+    seen = []
+
+    def handler(signum, frame):  # noqa: ARG001 - signal handler signature
+        seen.append(signum)
+        if len(seen) > 1:
+            raise KeyboardInterrupt
+
+    for sig in (signal.SIGINT, signal.SIGTERM):
+        signal.signal(sig, handler)
+
+
+def run_node(
+    node_factory: Callable[[], Node],
+    args: Optional[Sequence[str]] = None,
+    name: Optional[str] = None,
+) -> int:
+    """Init rclpy, create the node, spin until shutdown, clean up; return the exit code.
+
+    Args:
+        node_factory: builds the node (called after ``rclpy.init``).
+        args: command line (``sys.argv`` when None); ROS arguments are handled by rclpy.
+        name: name used in error messages (defaults to the factory's name).
+
+    Returns:
+        0 on a clean shutdown (Ctrl-C, SIGTERM, external shutdown), 1 on a fatal error,
+        2 on a usage error.
+    """
+    label = name or getattr(node_factory, "__name__", "node")
+    _install_polite_signal_handlers()
+    rclpy.init(args=args)
+    node = None
+    code = 0
+    try:
+        node = node_factory()
+        executor = SingleThreadedExecutor()
+        executor.add_node(node)
+        executor.spin()
+    except (KeyboardInterrupt, ExternalShutdownException):
+        code = 0
+    except UsageError as exc:
+        print(f"{label}: error: {exc}", file=sys.stderr, flush=True)
+        code = 2
+    except FatalError as exc:
+        print(f"{label}: error: {exc}", file=sys.stderr, flush=True)
+        code = 1
+    except Exception as exc:  # noqa: BLE001
+        if node is not None and not rclpy.ok():
+            # A signal shut the context down while the executor was between waits (e.g. building
+            # its wait set): rcl reports an invalid context. That is a normal shutdown.
+            code = 0
+        else:
+            print(f"{label}: error: {type(exc).__name__}: {exc}", file=sys.stderr, flush=True)
+            if os.environ.get("HAQL_TRACEBACK"):
+                traceback.print_exc()
+            code = 1
+    finally:
+        if node is not None:
+            on_shutdown = getattr(node, "on_shutdown", None)
+            if callable(on_shutdown):
+                try:
+                    on_shutdown()
+                except Exception as exc:  # noqa: BLE001 - report, still clean up
+                    print(f"{label}: error during shutdown: {exc}", file=sys.stderr, flush=True)
+                    code = code or 1
+            node.destroy_node()
+        rclpy.try_shutdown()
+    return code
+
+
+def main_wrapper(node_factory: Callable[[], Node], name: Optional[str] = None) -> Callable[..., int]:
+    """Return a console-script ``main(args=None)`` that exits with ``run_node``'s code."""
+
+    def main(args: Optional[Sequence[str]] = None) -> int:
+        sys.exit(run_node(node_factory, args=args, name=name))
+
+    return main

@@ -1,0 +1,231 @@
+"""MCAP recorder node: ``ros2 run haql_ros recorder --ros-args -p output:=bags/run.mcap``.
+
+Records topics as raw CDR (``raw=True`` subscriptions: bytes pass through without
+deserialization) into a ROS 2 profile MCAP file laid out as rosbag2 writes it (see
+:mod:`haql_ros.mcap_writer`). Topics are the ``topics`` parameter, or every topic discovered
+on the graph when it is empty (hidden topics and the ``exclude`` regex left out). Each topic's
+subscription QoS is adapted to its publishers (rosbag2's rule: reliable / transient local only
+if every publisher offers it) and the publishers' QoS goes to ``offered_qos_profiles``.
+
+Ctrl-C or SIGTERM end it with a complete file (summary, index, ``rosbag2`` metadata); after a
+SIGKILL every finished chunk is on disk (``flush_period`` bounds the loss) and
+``haql-bag-recover`` rebuilds a complete file.
+
+Parameters (all read-only):
+    output (str): file to write; default ``$HAQL_BAG_DIR`` (or ``bags``) ``/recording_<UTC time>.mcap``.
+    topics (str[]): topics to record; empty = all discovered topics.
+    exclude (str): regex (full match) of topic names not to record in all-topics mode.
+    chunk_size (int): uncompressed bytes per chunk (default 786432, as rosbag2).
+    compression (str): ``zstd`` (default), ``lz4`` or ``none``.
+    flush_period (float): seconds after which the open chunk is written even if not full;
+        0 disables (default 1.0).
+    discovery_period (float): seconds between graph scans for new topics (default 0.1).
+    qos_depth (int): subscription queue depth (default 1000).
+"""
+
+from __future__ import annotations
+
+import importlib
+import os
+import re
+import sys
+import time
+from pathlib import Path
+from typing import Dict, List, Optional, Tuple
+
+from rcl_interfaces.msg import ParameterDescriptor, ParameterType
+from rclpy.node import Node
+
+from haql_ros.mcap_writer import DEFAULT_CHUNK_SIZE, Ros2McapWriter, TopicRecord
+from haql_ros.msgdefs import DefinitionNotFound
+from haql_ros.node_main import UsageError, run_node
+from haql_ros.qos import adapt_request_to_offers, qos_profiles_to_yaml
+
+
+def import_message_type(type_name: str):
+    """Import the Python class of ``pkg/msg/Type``."""
+    pkg, ns, name = type_name.split("/")
+    return getattr(importlib.import_module(f"{pkg}.{ns}"), name)
+
+
+def type_hash_string(type_hash) -> str:
+    """``RIHS01_<hex>`` as rosidl_stringify_type_hash, empty for an unset hash."""
+    if type_hash is None or getattr(type_hash, "version", -1) < 0:
+        return ""
+    return f"RIHS{type_hash.version:02d}_{bytes(type_hash.value).hex()}"
+
+
+def is_hidden(topic: str) -> bool:
+    """True for hidden topics (a name token starting with ``_``), skipped like rosbag2 does."""
+    return any(part.startswith("_") for part in topic.split("/") if part)
+
+
+class Recorder(Node):
+    """Subscribe raw to the selected topics and write every message to one MCAP file."""
+
+    def __init__(self) -> None:
+        super().__init__("recorder")
+        ro = dict(read_only=True)
+        default_out = str(Path(os.environ.get("HAQL_BAG_DIR", "bags"))
+                          / time.strftime("recording_%Y%m%d_%H%M%S.mcap", time.gmtime()))
+        self.declare_parameter("output", default_out, ParameterDescriptor(
+            description="MCAP file to write", **ro))
+        self.declare_parameter("topics", [""], ParameterDescriptor(
+            type=ParameterType.PARAMETER_STRING_ARRAY,
+            description="topics to record; empty = every discovered topic", **ro))
+        self.declare_parameter("exclude", "", ParameterDescriptor(
+            description="regex (full match) of topic names to skip in all-topics mode", **ro))
+        self.declare_parameter("chunk_size", DEFAULT_CHUNK_SIZE, ParameterDescriptor(
+            description="uncompressed bytes per MCAP chunk", **ro))
+        self.declare_parameter("compression", "zstd", ParameterDescriptor(
+            description="chunk compression: zstd, lz4 or none", **ro))
+        self.declare_parameter("flush_period", 1.0, ParameterDescriptor(
+            description="s; write the open chunk at least this often (0 = only when full)", **ro))
+        self.declare_parameter("discovery_period", 0.1, ParameterDescriptor(
+            description="s between graph scans for new topics", **ro))
+        self.declare_parameter("qos_depth", 1000, ParameterDescriptor(
+            description="subscription queue depth", **ro))
+
+        p = self.get_parameter
+        self.output = Path(p("output").value)
+        self.wanted: List[str] = [t for t in (p("topics").value or []) if t]
+        self.wanted = [t if t.startswith("/") else "/" + t for t in self.wanted]
+        try:
+            self.exclude = re.compile(p("exclude").value) if p("exclude").value else None
+        except re.error as exc:
+            raise UsageError(f"parameter exclude: invalid regex ({exc})") from None
+        chunk_size = int(p("chunk_size").value)
+        if chunk_size < 1:
+            raise UsageError(f"parameter chunk_size must be positive, got {chunk_size}")
+        compression = p("compression").value
+        if compression not in ("zstd", "lz4", "none"):
+            raise UsageError(f"parameter compression must be zstd, lz4 or none, got {compression!r}")
+        self.qos_depth = int(p("qos_depth").value)
+        if self.qos_depth < 1:
+            raise UsageError(f"parameter qos_depth must be positive, got {self.qos_depth}")
+        try:
+            self.writer = Ros2McapWriter(self.output, chunk_size=chunk_size, compression=compression)
+        except OSError as exc:
+            raise UsageError(f"parameter output: cannot write {self.output} ({exc.strerror})") from None
+
+        self._subs: Dict[str, object] = {}
+        self._drains: Dict[str, object] = {}
+        self._skipped: Dict[str, str] = {}
+        self.get_logger().info(
+            f"recording {'topics ' + ', '.join(self.wanted) if self.wanted else 'all topics'} to {self.output}")
+        self._scan_timer = self.create_timer(float(p("discovery_period").value), self._scan)
+        flush_period = float(p("flush_period").value)
+        self._flush_timer = self.create_timer(flush_period, self.writer.flush) if flush_period > 0 else None
+        self._scan()
+
+    # -- discovery --------------------------------------------------------------------------
+    def _candidates(self) -> List[Tuple[str, str]]:
+        found = []
+        for topic, types in self.get_topic_names_and_types():
+            if self.wanted:
+                if topic not in self.wanted:
+                    continue
+            elif is_hidden(topic) or (self.exclude is not None and self.exclude.fullmatch(topic)):
+                continue
+            found.append((topic, types[0]))
+            if len(types) > 1 and topic not in self._skipped:
+                self.get_logger().warning(f"{topic} has several types {types}; recording {types[0]}")
+        return found
+
+    def _scan(self) -> None:
+        for topic, type_name in self._candidates():
+            if topic in self._subs or topic in self._skipped:
+                continue
+            publishers = self.get_publishers_info_by_topic(topic)
+            publishers = [e for e in publishers if e.node_name != self.get_name()
+                          or e.node_namespace != self.get_namespace()]
+            if not publishers:
+                continue  # a subscription-only topic: wait for a publisher to learn its QoS
+            self._subscribe(topic, type_name, publishers)
+
+    def _subscribe(self, topic: str, type_name: str, publishers) -> None:
+        try:
+            msg_type = import_message_type(type_name)
+        except (ImportError, AttributeError, ValueError) as exc:
+            self._skip(topic, f"type {type_name} not importable ({exc})")
+            return
+        offered = [e.qos_profile for e in publishers]
+        type_hash = next((type_hash_string(e.topic_type_hash) for e in publishers), "")
+        try:
+            record = self.writer.add_topic(topic, type_name, qos_profiles_to_yaml(offered), type_hash)
+        except DefinitionNotFound as exc:
+            self._skip(topic, f"no .msg/.idl definition installed for {exc}")
+            return
+        qos = adapt_request_to_offers(offered, depth=self.qos_depth)
+        holder: list = []
+        callback = self._make_callback(record, holder)
+        sub = self.create_subscription(msg_type, topic, callback, qos, raw=True)
+        holder.append(sub)
+        self._subs[topic] = sub
+        self._drains[topic] = callback.drain
+        self.get_logger().info(f"subscribed to {topic} [{type_name}]")
+
+    def _skip(self, topic: str, why: str) -> None:
+        self._skipped[topic] = why
+        self.get_logger().warning(f"not recording {topic}: {why}")
+
+    def _make_callback(self, record: TopicRecord, holder: list):
+        """Callback that writes the message, then drains the subscription's queue.
+
+        rclpy's executor takes one message per ready subscription per wait (~0.1 ms each);
+        taking the rest of the queue directly (as the executor itself does, ``take_message``)
+        multiplies the throughput, so bursts do not overflow the queue.
+        """
+        writer = self.writer
+        clock = self.get_clock()
+
+        def write(data: bytes, info: dict) -> None:
+            seq = info.get("publication_sequence_number", 0) or record.message_count + 1
+            writer.write(record, data, clock.now().nanoseconds, int(info.get("source_timestamp", 0)), seq)
+
+        def drain(limit: Optional[int] = None) -> int:
+            sub, n = holder[0], 0
+            while limit is None or n < limit:
+                with sub.handle:
+                    taken = sub.handle.take_message(sub.msg_type, True)
+                if taken is None:
+                    break
+                write(taken[0], taken[1])
+                n += 1
+            return n
+
+        def on_message(data: bytes, info: dict) -> None:
+            write(data, info)
+            drain(self.qos_depth)
+
+        on_message.drain = drain
+        return on_message
+
+    # -- shutdown ---------------------------------------------------------------------------
+    def on_shutdown(self) -> None:
+        """Write what is still queued, close the file (run_node calls this on every exit path).
+
+        Messages already received by DDS (acknowledged to their publisher) but not yet taken
+        are drained first, so a stop right after a burst loses nothing.
+        """
+        late = 0
+        for topic, drain in self._drains.items():
+            try:
+                late += drain()
+            except Exception as exc:  # noqa: BLE001 - a dead handle must not prevent closing the file
+                print(f"recorder: could not drain {topic} at shutdown ({exc})", file=sys.stderr, flush=True)
+        self.writer.close()
+        if late:
+            print(f"recorder: wrote {late} queued messages at shutdown", file=sys.stderr, flush=True)
+        counts = ", ".join(f"{t.name}: {t.message_count}" for t in self.writer.topics.values())
+        print(f"recorder: wrote {self.writer.message_count} messages to {self.output} ({counts or 'no topics'})",
+              file=sys.stderr, flush=True)
+
+
+def main(args: Optional[List[str]] = None) -> int:
+    """Console entry point (``ros2 run haql_ros recorder``)."""
+    sys.exit(run_node(Recorder, args=args, name="recorder"))
+
+
+if __name__ == "__main__":
+    main()
