@@ -33,7 +33,7 @@ def map_file(tmp_path):
     return p
 
 
-def test_learn_json_contract_subprocess(map_file):
+def test_learn_json_contract_subprocess(map_file, capsys):
     r = _run(
         "learn",
         "--map",
@@ -55,24 +55,29 @@ def test_learn_json_contract_subprocess(map_file):
     assert len(out["mean_steps"]) == len(out["std_steps"]) == 12
     assert out["env_steps"] == round(sum(out["mean_steps"]) * 3)
     assert out["seconds"] >= 0 and out["truncated_episodes"] == 0
-    again = json.loads(
-        _run(
-            "learn",
-            "--map",
-            str(map_file),
-            "--algo",
-            "haql",
-            "--sessions",
-            "3",
-            "--episodes",
-            "12",
-            "--accel-episode",
-            "5",
-            "--seed",
-            "4",
-            "--json",
-        ).stdout
+    # same arguments in-process (no second interpreter start-up): identical numbers
+    assert (
+        main(
+            [
+                "learn",
+                "--map",
+                str(map_file),
+                "--algo",
+                "haql",
+                "--sessions",
+                "3",
+                "--episodes",
+                "12",
+                "--accel-episode",
+                "5",
+                "--seed",
+                "4",
+                "--json",
+            ]
+        )
+        == 0
     )
+    again = json.loads(capsys.readouterr().out)
     assert again["mean_steps"] == out["mean_steps"]
 
 
@@ -163,7 +168,7 @@ def test_bench_json(map_file, capsys):
 
 def test_fig61_writes_figures_and_numbers(tmp_path, capsys):
     p = tmp_path / "m.txt"
-    p.write_text("........G\n.###.....\n.....#...\n.....#...\n")
+    p.write_text(MAP)  # small: the first Q-learning episode ends before 100 steps
     out = tmp_path / "fig"
     assert (
         main(
@@ -202,6 +207,8 @@ def test_fig61_writes_figures_and_numbers(tmp_path, capsys):
         summary["backprop_1goal"]["iterations"] == GridWorld.load(p).goal_distance.max()
     )
     assert summary["heuristic_vs_optimal"]["fraction_pi_H_optimal"] == 1.0
+    # Fig. 5: "after 100 training steps" -- exactly 100, over as many episodes as that takes
+    assert summary["structure"]["steps_short_run"] == 100
 
 
 def test_learn_on_a_thin_wall_maze_is_auto_detected(tmp_path, capsys):
@@ -230,3 +237,24 @@ def test_learn_on_a_thin_wall_maze_is_auto_detected(tmp_path, capsys):
     )  # 5 start cells
     # after acceleration the learner follows the detour around the thin walls
     assert sum(out["mean_steps"][20:]) / 20 < 2 * out["shortest_path_mean"]
+
+
+def test_alpha_above_one_rejected(map_file, capsys):
+    with pytest.raises(SystemExit) as exc:
+        main(["learn", "--map", str(map_file), "--alpha", "1.5"])
+    assert exc.value.code == 2 and "--alpha" in capsys.readouterr().err
+
+
+def test_maze_with_bom_and_leading_blank_line_is_auto_detected(tmp_path, capsys):
+    p = tmp_path / "maze.txt"
+    p.write_bytes("\ufeff\r\n+-+-+-+\r\n|   |G|\r\n+ +-+ +\r\n|     |\r\n+-+-+-+\r\n".encode())
+    assert main(["learn", "--map", str(p), "--algo", "q", "--sessions", "1", "--episodes", "2", "--json"]) == 0
+    assert json.loads(capsys.readouterr().out)["shortest_path_mean"] == pytest.approx(3.0)
+
+
+def test_maze_blank_line_inside_exits_2_naming_the_line(tmp_path, capsys):
+    p = tmp_path / "maze.txt"
+    p.write_text("+-+-+-+\n|   |G|\n\n\n+ +-+ +\n|     |\n+-+-+-+\n")
+    assert main(["learn", "--map", str(p), "--episodes", "1", "--sessions", "1"]) == 2
+    err = capsys.readouterr().err.strip()
+    assert err.count("\n") == 0 and f"{p}:3: blank line" in err

@@ -39,3 +39,7 @@ def test_policy_iteration_on_the_packaged_25x25_map():
     pi = policy_iteration(w)
     assert pi.best_actions[w.start_states].any(axis=1).all()
     assert pi.iterations > 1 and np.isfinite(pi.values).all()
+    # Fig. 4: every equally good action, i.e. exactly the moves that shorten the distance to the goal
+    hp = heuristic_backpropagation(w, w.goal_states)
+    assert np.array_equal(pi.best_actions, hp.actions)
+    assert np.array_equal(value_iteration(w).best_actions, hp.actions)

@@ -42,3 +42,23 @@ def test_truncation():
     *_, trunc, _ = env.step(3)
     assert trunc
     assert np.isscalar(env.observation_space.sample())
+
+
+def test_forced_start_state_is_validated():
+    import pytest
+
+    env = GridWorldEnv(W)
+    for bad in (W.state(1, 1), W.state(0, 3), -1, W.n_states):  # wall, goal, off the grid
+        with pytest.raises(ValueError, match="options\\['state'\\]"):
+            env.reset(seed=0, options={"state": bad})
+    with pytest.raises(ValueError, match="max_episode_steps"):
+        GridWorldEnv(W, max_episode_steps=-1)
+
+
+def test_tabular_model_is_built_once_and_follows_set_world():
+    env = GridWorldEnv(W)
+    assert env.P is env.P  # not rebuilt (O(S) dict) on every access
+    assert env.P[W.state(0, 2)][2] == [(1.0, 3, 10.0, True)]
+    env.set_world(W.with_goals([(2, 0)]))
+    assert env.P[W.state(0, 2)][2] == [(1.0, 3, -1.0, False)]
+    assert env.P[W.state(1, 0)][1] == [(1.0, W.state(2, 0), 10.0, True)]

@@ -136,3 +136,58 @@ def test_load_missing_file(tmp_path):
     p = tmp_path / "ok.txt"
     p.write_text(MAP)
     assert GridWorld.load(p) == GridWorld.from_ascii(MAP)
+
+
+# ---------------------------------------------------------------- parser edge cases (review of issue 3)
+def test_thick_map_line_ends_bom_and_surrounding_blank_lines_are_accepted(tmp_path):
+    ref = GridWorld.from_ascii(MAP)
+    for text in (
+        MAP.replace("\n", "\r\n"),
+        MAP.replace("\n", "\r"),
+        "\ufeff" + MAP,
+        "\n\n" + MAP + "\n\n",
+        MAP.rstrip("\n"),
+    ):
+        assert GridWorld.from_ascii(text) == ref
+    p = tmp_path / "crlf.txt"
+    p.write_bytes(("\ufeff" + MAP.replace("\n", "\r\n")).encode("utf-8"))
+    assert GridWorld.load(p) == ref
+
+
+@pytest.mark.parametrize(
+    "text, line, fragment",
+    [
+        ("....G\n\n.....\n", 2, "blank line inside the map"),
+        ("\n\n..G\n.x.\n", 4, "unknown character 'x' at column 2"),  # file line, not map row
+        ("..G\n.\t.\n", 2, "unknown character '\\t' at column 2"),
+        ("..G \n...\n", 1, "unknown character ' ' at column 4"),
+    ],
+)
+def test_thick_map_edge_case_errors_name_the_file_line(text, line, fragment):
+    with pytest.raises(MapError) as exc:
+        GridWorld.from_ascii(text, name="e.txt")
+    assert str(exc.value).startswith(f"e.txt:{line}: ") and fragment in str(exc.value)
+
+
+def test_maze_blank_line_inside_is_an_error_not_open_passages():
+    # two blank lines keep the line count odd; they used to parse as a 3 x 3 maze with a row of open passages
+    text = "+-+-+-+\n|   |G|\n\n\n+ +-+ +\n|     |\n+-+-+-+\n"
+    with pytest.raises(MapError, match=r"^m:3: blank line inside the maze"):
+        GridWorld.from_maze_ascii(text, name="m")
+
+
+def test_maze_trailing_blanks_bom_crlf_and_leading_blank_lines_are_accepted():
+    ref = GridWorld.from_maze_ascii(MAZE)
+    padded = "\n".join(line + "   " for line in MAZE.splitlines()) + "\n"
+    for text in (padded, "\ufeff" + MAZE, MAZE.replace("\n", "\r\n"), "\n\n" + MAZE):
+        assert GridWorld.from_maze_ascii(text) == ref
+    with pytest.raises(MapError, match=r"^m:5: unexpected character '\\t' at column 4"):
+        GridWorld.from_maze_ascii("\n" + MAZE.replace("|     |", "|  \t  |"), name="m")
+
+
+def test_goal_that_no_free_cell_can_enter_warns():
+    with warnings.catch_warnings(record=True) as rec:
+        warnings.simplefilter("always")
+        GridWorld.from_ascii("G...\n....\n###.\n.#G#\n", name="g.txt")  # goal (3, 2) walled in
+    msgs = [str(r.message) for r in rec if issubclass(r.category, MapWarning)]
+    assert any("1 goal cell(s) cannot be reached" in m for m in msgs)

@@ -119,3 +119,18 @@ def test_backprop_uses_only_known_structure():
 def test_backprop_rejects_no_goal():
     with pytest.raises(ValueError):
         heuristic_backpropagation(ROOM, [])
+
+
+def test_backprop_on_the_packaged_room_first_iteration_has_two_states():
+    """Sec. 6.1.2: "in the first image, there are only two states that lead to the final state" (upper right)."""
+    from haql_core.cli import packaged_map
+
+    w = GridWorld.load(packaged_map("room25.txt"))
+    hp = heuristic_backpropagation(w, w.goal_states)
+    first = set(np.flatnonzero(hp.iteration == 1).tolist())
+    assert first == {w.state(0, 23), w.state(1, 24)}
+    assert hp.policy[w.state(0, 23)] == 2 and hp.policy[w.state(1, 24)] == 0  # E and N into the goal
+    # each iteration only adds predecessors of the previous wavefront
+    for k in range(1, hp.n_iterations + 1):
+        for s in np.flatnonzero(hp.iteration == k):
+            assert hp.iteration[w.next_state[s, hp.policy[s]]] == k - 1

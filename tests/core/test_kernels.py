@@ -129,3 +129,69 @@ def test_kernel_equals_reference_on_a_maze_that_changes():
     r += [len(runner.run_episode()[0]) - 1 for _ in range(10)]
     assert k == r
     np.testing.assert_array_equal(sess.Q, agent.Q)
+
+
+# ---------------------------------------------------------------- review of issue 3: Eq. (10) in the kernel
+def test_kernel_selects_by_eq10_with_the_figure_1_heuristic():
+    """Q(s,·) = [1.0, 1.1, 1.2, 0.9], π^H(s) = a1, η = 0.01 (Fig. 1): HAQL takes a1, Q-learning a3."""
+    from haql_core.heuristic import heuristic_values
+
+    w = GridWorld.from_ascii("G\n.\n")  # one start state, s = 1
+    chosen = {}
+    for algo in ("q", "haql"):
+        sess = GridSession(w, algo, LearnerParams(epsilon=0.0, max_steps_per_episode=1), seed=0)
+        sess.Q[1] = [1.0, 1.1, 1.2, 0.9]
+        sess.policy[1] = 0
+        if algo == "haql":
+            sess.H[:] = heuristic_values(sess.Q, sess.policy, eta=0.01)
+            assert sess.H[1, 0] == pytest.approx(0.21)
+        sess.run_episodes(1)
+        chosen[algo] = int(np.flatnonzero(sess.structure.tried[1])[0])
+    assert chosen == {"q": 2, "haql": 0}
+
+
+def test_kernel_breaks_greedy_ties_uniformly():
+    """With ε = 0 and Q = 0 all four actions tie: the first step must be uniform over N, S, E, W."""
+    w = GridWorld.from_ascii("G....\n.....\n.....\n")
+    counts = np.zeros(4, dtype=np.int64)
+    params = LearnerParams(epsilon=0.0, max_steps_per_episode=1)
+    for seed in range(400):
+        sess = GridSession(w, "q", params, seed=seed)
+        sess.run_episodes(1)
+        counts += sess.structure.tried.sum(axis=0)
+    assert counts.sum() == 400 and counts.min() > 60  # ~100 each; "first max" would give [400, 0, 0, 0]
+
+
+def test_exploration_rate_is_epsilon():
+    """The exploration test of Eq. (10): random action with probability ε (= 1 - p)."""
+    py = XorShift64Star(rng_state_from_seed(5))
+    n = 40_000
+    rate = sum(py.explore(0.1) for _ in range(n)) / n
+    assert abs(rate - 0.1) < 0.006
+    assert not any(py.explore(0.0) for _ in range(1000))
+    assert all(py.explore(1.0) for _ in range(1000))
+
+
+def test_update_rules_q_sarsa_and_terminal():
+    """Eq. (4) bootstraps max_a' Q(s', a'), Eq. (5) Q(s', a'); entering a goal bootstraps nothing."""
+    p = LearnerParams(alpha=0.5, gamma=0.9)
+    for algo, expected in (("q", 0.5 * (-1 + 0.9 * 5.0)), ("sarsa", 0.5 * (-1 + 0.9 * 2.0))):
+        ag = TabularAgent(3, algo, p, 0)
+        ag.Q[1] = [2.0, 5.0, 0.0, 0.0]
+        ag.update(0, 3, -1.0, 1, False, a2=0)
+        assert ag.Q[0, 3] == pytest.approx(expected)
+        ag.Q[2] = [100.0] * 4  # a goal's values must not leak into the target
+        ag.update(0, 2, 10.0, 2, True)
+        assert ag.Q[0, 2] == pytest.approx(5.0)
+
+
+def test_heuristic_is_kept_once_and_recomputed_every_step():
+    """Sec. 6.2: H of Eq. (12) is computed once at acceleration and kept; "every_step" follows Table II."""
+    for update in ("once", "every_step"):
+        sess = GridSession(WORLD, "haql", LearnerParams(heuristic_update=update), seed=3)
+        sess.run_episodes(9)
+        sess.build_heuristic()
+        H0 = sess.H.copy()
+        assert (H0 > 0).sum() == (sess.policy >= 0).sum()  # one positive entry per state with π^H
+        sess.run_episodes(20)
+        assert np.array_equal(sess.H, H0) == (update == "once")

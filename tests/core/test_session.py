@@ -155,3 +155,81 @@ def test_world_without_reachable_goal_is_refused_not_run():
     s.set_world(ROOM.with_goals(np.zeros(ROOM.n_states, bool)))
     with pytest.raises(ValueError, match="no start cell can reach a goal"):
         s.run_episodes(1)
+
+
+# ---------------------------------------------------------------- review of issue 3: only *known* goals
+TWO_GOALS = GridWorld.from_ascii(
+    "G..........\n"
+    "...........\n"
+    "...........\n"
+    "..........G\n"
+)
+
+
+def test_default_heuristic_uses_only_goals_reached_so_far():
+    s = GridSession(TWO_GOALS, "haql", LearnerParams(), seed=3)
+    s.run_episodes(1)  # every episode ends in exactly one goal
+    found = s.discovered_goals()
+    assert len(found) == 1
+    hp = s.build_heuristic()
+    # the goal never reached is unknown to the learner (Sec. 4.2): it must not be a source of π^H
+    assert hp.goal_states.tolist() == found.tolist()
+    other = int(np.setdiff1d(TWO_GOALS.goal_states, found)[0])
+    assert hp.iteration[other] != 0
+
+
+def test_heuristic_before_any_goal_is_reached_is_empty_not_an_error():
+    for seed in range(50):  # a start not next to a goal: the single capped step cannot reach one
+        s = GridSession(TWO_GOALS, "haql", LearnerParams(max_steps_per_episode=1), seed=seed)
+        s.run_episodes(1)
+        if not s.discovered_goals().size:
+            break
+    assert s.discovered_goals().size == 0 and s.last_truncated[0]
+    hp = s.build_heuristic()
+    assert (hp.policy == -1).all() and not s.H.any() and hp.goal_states.size == 0
+
+
+def test_heuristic_is_rebuilt_when_a_new_goal_is_reached():
+    s = GridSession(TWO_GOALS, "haql", LearnerParams(), seed=5)
+    s.run_episodes(1)
+    first = s.build_heuristic()
+    assert not s.rebuild_heuristic_if_new_goal()  # nothing new yet
+    while len(s.discovered_goals()) < 2:
+        s.run_episodes(1)
+        assert s.episodes < 200
+    assert s.has_undiscovered_goals() is False
+    assert s.rebuild_heuristic_if_new_goal()
+    assert set(s.heuristic.goal_states) == set(TWO_GOALS.goal_states) != set(first.goal_states)
+
+
+def test_run_learning_multi_goal_is_deterministic_and_single_goal_unchanged_by_rebuild_logic():
+    p = LearnerParams()
+    a = run_learning(TWO_GOALS, "haql", p, 3, 20, accel_episode=2, seed=8)
+    b = run_learning(TWO_GOALS, "haql", p, 3, 20, accel_episode=2, seed=8)
+    assert np.array_equal(a.steps, b.steps)
+    # single goal: one block of episodes after acceleration, exactly as a manual session
+    r = run_learning(ROOM, "haql", p, 1, 25, accel_episode=10, seed=4)
+    from haql_core.session import session_seeds
+
+    s = GridSession(ROOM, "haql", p, session_seeds(4, 1)[0])
+    manual = list(s.run_episodes(9))
+    s.build_heuristic()
+    manual += list(s.run_episodes(16))
+    assert r.steps[0].tolist() == manual
+
+
+def test_cell_that_becomes_a_goal_counts_only_once_reached_after_the_change():
+    s = GridSession(ROOM, "haql", LearnerParams(), seed=2)
+    s.run_episodes(30)
+    corner = ROOM.state(7, 0)
+    assert s.structure.visits[corner] > 0  # visited as a free cell
+    s.set_world(ROOM.with_goals([(7, 0)]))
+    assert s.discovered_goals().size == 0
+    s.run_episodes(1)
+    assert s.discovered_goals().tolist() == [corner]
+
+
+@pytest.mark.parametrize("kw", [dict(alpha=1.5), dict(max_steps_per_episode=2.5)])
+def test_more_nonsense_params_rejected(kw):
+    with pytest.raises(ValueError, match=next(iter(kw))):
+        LearnerParams(**kw)

@@ -79,8 +79,11 @@ class TabularAgent:
         self.H = heuristic_values(self.Q, self.policy, self.params.eta)
 
     def select_action(self, s: int) -> int:
-        """Eq. (10) (Eq. (8) with non-default ξ, β, ⋈): with probability ε a random action, else the argmax of
-        Q(s,·) ⋈ ξ H(s,·)^β with random ties."""
+        """Choose an action by Eq. (10) (Eq. (8) with non-default ξ, β, ⋈).
+
+        With probability ε (= 1 - p) a uniformly random action, else the argmax of Q(s,·) ⋈ ξ H(s,·)^β with
+        ties broken uniformly at random.
+        """
         p = self.params
         use_h = self.uses_heuristic
         if use_h and p.heuristic_update == "every_step" and self.policy[s] >= 0:

@@ -13,6 +13,7 @@ from __future__ import annotations
 
 import argparse
 import json
+import os
 import sys
 import time
 import warnings
@@ -50,7 +51,7 @@ def load_world(path, kind: str = "auto") -> GridWorld:
     p = Path(path)
     if kind == "auto":
         try:
-            head = p.read_text(encoding="utf-8").lstrip("\n")[:1]
+            head = p.read_text(encoding="utf-8").lstrip("\ufeff \t\r\n")[:1]
         except OSError:
             head = ""
         kind = "maze" if head == "+" else "thick"
@@ -100,9 +101,9 @@ def _add_learner_args(p):
     d = LearnerParams()
     p.add_argument(
         "--alpha",
-        type=_float_in(0, None, lo_open=True),
+        type=_float_in(0, 1, lo_open=True),
         default=d.alpha,
-        help="learning rate α of Eq. (4)",
+        help="learning rate α of Eq. (4), in (0, 1]",
     )
     p.add_argument(
         "--gamma",
@@ -288,7 +289,8 @@ def cmd_learn(args) -> int:
     else:
         ms = res.mean_steps
         print(
-            f"{args.algo} on {world!r}: {args.sessions} sessions x {args.episodes} episodes, {res.env_steps} env steps in {res.seconds:.2f} s"
+            f"{args.algo} on {world!r}: {args.sessions} sessions x {args.episodes} episodes, "
+            f"{res.env_steps} env steps in {res.seconds:.2f} s"
         )
         for e in sorted({0, 1, 8, 9, 10, 19, 49, 99, args.episodes - 1}):
             if 0 <= e < args.episodes:
@@ -320,7 +322,8 @@ def cmd_bench(args) -> int:
             if k in res:
                 r = res[k]
                 print(
-                    f"{k:20s} {r['steps_per_second'] / 1e6:8.2f} M env-steps/s wall, {r['steps_per_cpu_second'] / 1e6:8.2f} M per CPU-s"
+                    f"{k:20s} {r['steps_per_second'] / 1e6:8.2f} M env-steps/s wall, "
+                    f"{r['steps_per_cpu_second'] / 1e6:8.2f} M per CPU-s"
                     f"  ({r['env_steps']} steps in {r['seconds']:.2f} s)"
                 )
     return 0
@@ -375,6 +378,10 @@ def main(argv=None) -> int:
             _flush(caught)
             print(f"{PROG}: error: {exc}", file=sys.stderr)
             return 2
+        except BrokenPipeError:  # e.g. `haql-grid learn ... | head`: the reader went away; no traceback
+            devnull = os.open(os.devnull, os.O_WRONLY)
+            os.dup2(devnull, sys.stdout.fileno())  # so the flush at interpreter exit does not fail again
+            return 1
         except KeyboardInterrupt:
             print(
                 f"{PROG}: interrupted after {time.perf_counter() - t0:.1f} s",

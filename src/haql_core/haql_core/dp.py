@@ -90,7 +90,7 @@ def policy_iteration(
     pol = np.zeros(S, dtype=np.int64)
     V = np.zeros(S)
     it = 0
-    for it in range(1, max_iterations + 1):
+    for it in range(1, max_iterations + 1):  # noqa: B007 (the final count is returned)
         succ = ns[idx, pol[idx]]
         keep = active[succ]  # goals / walls have V = 0
         pos = np.full(S, -1)
@@ -129,7 +129,7 @@ def value_iteration(
     active = world.is_free & ~world.is_goal
     V = np.zeros(world.n_states)
     it = 0
-    for it in range(1, max_iterations + 1):
+    for it in range(1, max_iterations + 1):  # noqa: B007 (the final count is returned)
         Vn = np.where(active, (R + gamma * V[ns]).max(axis=1), 0.0)
         delta = np.abs(Vn - V).max()
         V = Vn

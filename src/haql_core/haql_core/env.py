@@ -63,10 +63,13 @@ class GridWorldEnv(gym.Env):
             world = GridWorld.load(packaged_map("room25.txt"))
         elif not isinstance(world, GridWorld):
             world = GridWorld.load(world)
+        if int(max_episode_steps) < 0:
+            raise ValueError(f"max_episode_steps must be >= 0, got {max_episode_steps!r}")
         self.world = world
         self.goal_reward = float(goal_reward)
         self.step_reward = float(step_reward)
         self.max_episode_steps = int(max_episode_steps)
+        self._P: dict | None = None
         self.render_mode = render_mode
         self.observation_space = spaces.Discrete(world.n_states)
         self.action_space = spaces.Discrete(4)
@@ -75,9 +78,11 @@ class GridWorldEnv(gym.Env):
 
     @property
     def P(self) -> dict:
-        """Tabular model ``P[s][a] = [(prob, next_state, reward, terminated)]``."""
+        """Tabular model ``P[s][a] = [(prob, next_state, reward, terminated)]`` (built once per world)."""
+        if self._P is not None:
+            return self._P
         ns, g = self.world.next_state, self.world.is_goal
-        return {
+        self._P = {
             s: {
                 a: [
                     (
@@ -91,18 +96,30 @@ class GridWorldEnv(gym.Env):
             }
             for s in range(self.world.n_states)
         }
+        return self._P
 
     def set_world(self, world: GridWorld) -> None:
         """Change walls/goals (between episodes); the grid size must stay the same."""
         if world.n_states != self.world.n_states:
             raise ValueError("the new world must have the same size")
         self.world = world
+        self._P = None
 
     def reset(self, *, seed: int | None = None, options: dict | None = None):
-        """Start an episode in a uniformly random start cell (``options={"state": s}`` forces one)."""
+        """Start an episode in a uniformly random start cell (``options={"state": s}`` forces one).
+
+        Raises:
+            ValueError: a forced state that is off the grid, a wall or a goal.
+        """
         super().reset(seed=seed)
         if options and "state" in options:
-            self.s = int(options["state"])
+            s = int(options["state"])
+            w = self.world
+            if not (0 <= s < w.n_states) or not w.is_free[s] or w.is_goal[s]:
+                raise ValueError(
+                    f"options['state'] must be a free non-goal cell index in [0, {w.n_states}), got {s}"
+                )
+            self.s = s
         else:
             st = self.world.start_states
             self.s = int(st[self.np_random.integers(len(st))])

@@ -110,7 +110,9 @@ def run_fig61(
     # Fig. 5: Structure from Exploration (Q-learning, 10% exploration).
     ss = np.random.SeedSequence(seed).spawn(2)
     short = GridSession(world, "q", LearnerParams(max_steps_per_episode=100), ss[0])
-    short.run_episode()
+    while short.env_steps < 100:  # exactly 100 training steps, over several episodes if a goal is hit early
+        short.params = LearnerParams(max_steps_per_episode=100 - short.env_steps)
+        short.run_episode()
     known_100_steps = short.structure.visited()
     sess = GridSession(world, "haql", params, ss[1])
     ep_steps = sess.run_episodes(structure_episodes)

@@ -258,31 +258,32 @@ class GridWorld:
     def from_ascii(cls, text: str, name: str = "<string>") -> GridWorld:
         """Parse a thick-wall map: one line per row, ``#`` wall, ``.`` free, ``G`` goal.
 
-        Trailing empty lines are ignored. Raises:
+        Leading/trailing blank lines, a UTF-8 BOM and CRLF (or CR) line ends are accepted; a blank line
+        *inside* the map, tabs or trailing spaces are errors. Raises:
             MapError: ragged rows, unknown characters, no goal, no free cell, or no start cell that can
                 reach a goal ("FILE:LINE: problem"). Free cells that cannot reach a goal only raise a
                 :class:`MapWarning` with their number.
         """
-        lines = [ln.rstrip("\r\n") for ln in text.split("\n")]
-        while lines and lines[-1].strip() == "":
-            lines.pop()
+        lines, first = _map_lines(text)
         if not lines:
             raise _err(name, 1, "empty map")
         width = len(lines[0])
-        if width == 0:
-            raise _err(name, 1, "empty first row")
         for i, ln in enumerate(lines):
+            if ln.strip() == "":
+                raise _err(
+                    name, first + i, "blank line inside the map (rows must be contiguous)"
+                )
             if len(ln) != width:
                 raise _err(
                     name,
-                    i + 1,
+                    first + i,
                     f"ragged rows: row has {len(ln)} characters, expected {width}",
                 )
             for j, ch in enumerate(ln):
                 if ch not in "#.G":
                     raise _err(
                         name,
-                        i + 1,
+                        first + i,
                         f"unknown character {ch!r} at column {j + 1} (expected '#', '.' or 'G')",
                     )
         grid = np.array([list(ln) for ln in lines])
@@ -297,7 +298,9 @@ class GridWorld:
         Cells sit at odd (row, column) positions and are ``' '``, ``.`` (free), ``G`` (goal) or ``#``
         (a whole blocked cell); ``|`` (between horizontal neighbours) or ``-`` (between vertical
         neighbours) blocks that passage, a space leaves it open; ``+`` marks corners. Lines shorter than the
-        longest one are padded with spaces (editors strip trailing blanks). Example (2 x 3, goal top right)::
+        longest one are padded with spaces (editors strip trailing blanks; trailing blanks are ignored).
+        Leading/trailing blank lines, a BOM and CRLF line ends are accepted; a blank line inside the drawing
+        is an error (it would silently open a whole row of passages). Example (2 x 3, goal top right)::
 
             +-+-+-+
             |   |G|
@@ -306,25 +309,33 @@ class GridWorld:
             +-+-+-+
 
         Raises:
-            MapError: even number of lines/columns, unknown characters, misplaced wall characters, no goal.
+            MapError: even number of lines/columns, blank lines inside, unknown characters (tabs included),
+                misplaced wall characters, no goal.
         """
-        lines = [ln.rstrip("\r\n") for ln in text.split("\n")]
-        while lines and lines[-1].strip() == "":
-            lines.pop()
+        lines, first = _map_lines(text)
         if not lines:
             raise _err(name, 1, "empty maze")
+        # trailing blanks are the same as the padding below (editors add or strip them)
+        lines = [ln.rstrip(" ") for ln in lines]
+        for i, ln in enumerate(lines):
+            if ln.strip() == "":  # would silently open a whole row of passages
+                raise _err(
+                    name,
+                    first + i,
+                    "blank line inside the maze drawing (lines must be contiguous)",
+                )
         height = len(lines)
         width = max(len(ln) for ln in lines)
         if height % 2 == 0 or height < 3:
             raise _err(
                 name,
-                height,
+                first + height - 1,
                 f"a maze needs an odd number (>= 3) of lines (2R+1), got {height}",
             )
         if width % 2 == 0 or width < 3:
             longest = max(range(height), key=lambda i: len(lines[i]))
             raise _err(
-                name, longest + 1, f"a maze needs an odd line width (2C+1), got {width}"
+                name, first + longest, f"a maze needs an odd line width (2C+1), got {width}"
             )
         chars = np.array([list(ln.ljust(width)) for ln in lines])
         R, C = height // 2, width // 2
@@ -338,7 +349,7 @@ class GridWorld:
                 if i % 2 == 1 and j % 2 == 1:  # a cell
                     if ch not in " .G#":
                         raise _err(
-                            name, i + 1, where + " (a cell is ' ', '.', 'G' or '#')"
+                            name, first + i, where + " (a cell is ' ', '.', 'G' or '#')"
                         )
                     goal[i // 2, j // 2] = ch == "G"
                     wall[i // 2, j // 2] = ch == "#"
@@ -348,7 +359,7 @@ class GridWorld:
                     if ch not in " |#":
                         raise _err(
                             name,
-                            i + 1,
+                            first + i,
                             where + " (between left/right cells use '|' or ' ')",
                         )
                     if ch != " " and 0 < j < width - 1:
@@ -360,14 +371,14 @@ class GridWorld:
                     if ch not in " -#":
                         raise _err(
                             name,
-                            i + 1,
+                            first + i,
                             where + " (between upper/lower cells use '-' or ' ')",
                         )
                     if ch != " " and 0 < i < height - 1:
                         r, c = i // 2, j // 2
                         blocked[r - 1, c, Action.S] = blocked[r, c, Action.N] = True
                 elif ch not in "+-| #":
-                    raise _err(name, i + 1, where + " (corners are '+')")
+                    raise _err(name, first + i, where + " (corners are '+')")
         world = cls(wall, goal, blocked, name=name)
         world._validate(height)
         return world
@@ -396,6 +407,15 @@ class GridWorld:
                 MapWarning,
                 stacklevel=3,
             )
+        entered = np.zeros(self.n_states, dtype=bool)
+        entered[self.next_state[self.start_states].ravel()] = True
+        n_goals = int(np.count_nonzero(self.is_goal & ~entered))
+        if n_goals:
+            warnings.warn(
+                f"{self.name}: {n_goals} goal cell(s) cannot be reached from any free cell",
+                MapWarning,
+                stacklevel=3,
+            )
 
     def to_ascii(self) -> str:
         """Thick-wall ASCII rendering (thin walls are not shown)."""
@@ -421,6 +441,22 @@ class GridWorld:
                 if r + 1 < self.rows and self.blocked[r, c, Action.S]:
                     ch[2 * r + 2, 2 * c + 1] = "-"
         return "\n".join("".join(row).rstrip() for row in ch) + "\n"
+
+
+def _map_lines(text: str) -> tuple[list[str], int]:
+    """Split map text into lines (BOM dropped, CRLF/CR line ends, leading/trailing blank lines skipped).
+
+    Returns the lines and the 1-based file line number of the first one (for error messages).
+    """
+    text = text.removeprefix("\ufeff").replace("\r\n", "\n").replace("\r", "\n")
+    lines = text.split("\n")
+    while lines and lines[-1].strip() == "":
+        lines.pop()
+    first = 1
+    while lines and lines[0].strip() == "":
+        lines.pop(0)
+        first += 1
+    return lines, first
 
 
 def _read(path) -> str:

@@ -1,5 +1,7 @@
-"""Heuristics: Heuristic Backpropagation (Sec. 4.2), the heuristic function (Eqs. (9), (11), (12)) and the
-generic HAL action rule (Eq. (8)) of Bianchi et al. (2008).
+"""Heuristics of Bianchi et al. (2008).
+
+Heuristic Backpropagation (Sec. 4.2), the heuristic function (Eqs. (9), (11), (12)) and the generic HAL action
+rule (Eq. (8)).
 """
 
 from __future__ import annotations

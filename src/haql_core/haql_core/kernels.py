@@ -136,13 +136,29 @@ def run_episodes_kernel(
     """Run ``n_episodes`` episodes in place (Q, H, rng, structure counters are updated).
 
     Args:
-        next_state: int32[S, 4] successor table. is_goal: bool[S]. start_states: int32[n] start cells.
-        Q, H: float64[S, 4]. policy: int8[S] heuristic policy π^H (-1 = none), used when ``every_step``.
-        rng: uint64[1] xorshift64* state. visits: int64[S]. tried, failed: int64[S, 4] move outcomes.
-        algo: ``ALGO_Q`` (Eq. (4)) or ``ALGO_SARSA`` (Eq. (5)). use_h: choose with Q + H (Eq. (10)).
+        next_state: int32[S, 4] successor table.
+        is_goal: bool[S], terminal states.
+        start_states: int32[n] start cells (drawn uniformly).
+        Q: float64[S, 4] action values.
+        H: float64[S, 4] heuristic values.
+        policy: int8[S] heuristic policy π^H (-1 = none), used when ``every_step``.
+        rng: uint64[1] xorshift64* state.
+        visits: int64[S] occupation counts.
+        tried: int64[S, 4] executed moves.
+        failed: int64[S, 4] moves that left the agent in place.
+        n_episodes: number of episodes to run.
+        algo: ``ALGO_Q`` (Eq. (4)) or ``ALGO_SARSA`` (Eq. (5)).
+        use_h: choose with Q + H (Eq. (10)) instead of Q.
         every_step: recompute H(s,·) by Eq. (11) at each selection (before the exploration test).
-        eps_threshold: uint64, ``epsilon_threshold(ε)``. max_steps: cap (0 = none).
-        out_steps: int64[n] steps per episode. out_truncated: bool[n].
+        alpha: α of Eq. (4).
+        gamma: γ of Eq. (4).
+        eps_threshold: uint64, ``epsilon_threshold(ε)``.
+        eta: η of Eq. (11).
+        goal_reward: reward on entering a goal.
+        step_reward: reward of every other step.
+        max_steps: per-episode cap (0 = none).
+        out_steps: int64[n] steps per episode (output).
+        out_truncated: bool[n] truncated episodes (output).
 
     Returns:
         Total number of environment steps.

@@ -74,7 +74,7 @@ class OccupancyMap:
 
     @property
     def free(self) -> np.ndarray:
-        """bool array (rows, cols): cells known to be free."""
+        """Bool array (rows, cols): cells known to be free."""
         return ~self.occupied
 
     def world_to_cell(self, x, y):

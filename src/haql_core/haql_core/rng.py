@@ -5,8 +5,8 @@ wraps the same array for the readable per-step classes. Both produce the identic
 ``tests/core`` compare whole trajectories of the kernel and the reference (STYLE.md, convention 6).
 
 Draws used by the learners, in this order per action selection:
-``explore(epsilon)`` (exploration test, ``uniform < epsilon`` done in integers), then either ``action()`` (uniform of 4, top two bits)
-or, when the greedy maximum is tied between ``k`` actions, ``randint(k)``.
+``explore(epsilon)`` (exploration test, ``uniform < epsilon`` done in integers), then either ``action()``
+(uniform of 4, top two bits) or, when the greedy maximum is tied between ``k`` actions, ``randint(k)``.
 """
 
 from __future__ import annotations

@@ -36,7 +36,7 @@ class LearnerParams:
     """Learner configuration; defaults are the paper's values (Bianchi et al. (2008), Sec. 6.1-6.2)."""
 
     alpha: float = 0.1
-    """α, learning rate of Eq. (4)."""
+    """α, learning rate of Eq. (4), in (0, 1] (α > 1 overshoots the target of every update)."""
     gamma: float = 0.99
     """γ, discount factor of Eq. (4), 0 <= γ < 1."""
     epsilon: float = 0.1
@@ -55,7 +55,7 @@ class LearnerParams:
 
     def __post_init__(self):
         checks = [
-            ("alpha", self.alpha > 0 and math.isfinite(self.alpha), "must be > 0"),
+            ("alpha", 0 < self.alpha <= 1, "must be in (0, 1]"),
             ("gamma", 0 <= self.gamma < 1, "must be in [0, 1)"),
             ("epsilon", 0 <= self.epsilon <= 1, "must be in [0, 1]"),
             (
@@ -67,8 +67,9 @@ class LearnerParams:
             ("step_reward", math.isfinite(self.step_reward), "must be finite"),
             (
                 "max_steps_per_episode",
-                int(self.max_steps_per_episode) >= 0,
-                "must be >= 0",
+                self.max_steps_per_episode == int(self.max_steps_per_episode)
+                and self.max_steps_per_episode >= 0,
+                "must be an integer >= 0",
             ),
             (
                 "heuristic_update",
@@ -129,6 +130,9 @@ class GridSession:
         self.env_steps = 0
         self.heuristic: HeuristicPolicy | None = None
         self.last_truncated = np.zeros(0, dtype=bool)
+        # visits of each cell at the moment it became a goal (set_world), so that a cell visited while it was
+        # still a free cell does not count as a discovered goal (Sec. 6.2.3, goal repositioning)
+        self._goal_visit_base = np.zeros(S, dtype=np.int64)
 
     @property
     def uses_heuristic(self) -> bool:
@@ -141,6 +145,8 @@ class GridSession:
             raise ValueError(
                 f"new world is {world.rows}x{world.cols}, session has {self.world.rows}x{self.world.cols}"
             )
+        new_goals = world.is_goal & ~self.world.is_goal
+        self._goal_visit_base[new_goals] = self.structure.visits[new_goals]
         self.world = world
 
     def run_episodes(self, n: int) -> np.ndarray:
@@ -196,21 +202,49 @@ class GridSession:
         return EpisodeResult(int(steps[0]), self.truncated_episodes > before)
 
     def discovered_goals(self) -> np.ndarray:
-        """Goal states of the current world reached at least once (Sec. 4.2: when the set of final states is
-        not known a priori, the heuristic is built from the known ones and rebuilt when a new one is found)."""
-        return np.flatnonzero(self.world.is_goal & (self.structure.visits > 0))
+        """Goal states of the current world reached at least once (the *known* final states of Sec. 4.2).
+
+        When the set of final states is not known a priori, the heuristic is built from the known ones and
+        rebuilt when a new one is found (Sec. 4.2). A cell that becomes a goal through :meth:`set_world` counts
+        only once it is reached *after* the change.
+        """
+        return np.flatnonzero(
+            self.world.is_goal & (self.structure.visits > self._goal_visit_base)
+        )
+
+    def has_undiscovered_goals(self) -> bool:
+        """True if the current world has goal cells not reached yet (see :meth:`discovered_goals`)."""
+        return len(self.discovered_goals()) < len(self.world.goal_states)
+
+    def rebuild_heuristic_if_new_goal(self) -> bool:
+        """Rebuild the heuristic if a goal was reached that the current heuristic does not start from.
+
+        Sec. 4.2: "in the event of the discover of new final state, the heuristic is recomputed" (with
+        :meth:`build_heuristic` and its default goals, so H is set again from the current Q by Eq. (12)).
+        Returns True if it was rebuilt; does nothing before the first build.
+        """
+        if self.heuristic is None:
+            return False
+        found = self.discovered_goals()
+        if np.isin(found, self.heuristic.goal_states).all():
+            return False
+        self.build_heuristic()
+        return True
 
     def build_heuristic(
         self, goals=None, min_visits: int = 1, min_fraction: float = 0.0
     ) -> HeuristicPolicy:
-        """ "Heuristics from Exploration" (Secs. 4, 6.2.1): sketch + Heuristic Backpropagation + Eq. (12).
+        """Build the "Heuristics from Exploration" (Secs. 4, 6.2.1): sketch + Heuristic Backpropagation + Eq. (12).
 
         The map sketch is the structure recorded so far (visited cells, blocked moves, optional visit
-        thresholds of Sec. 6.3); π^H is backpropagated from ``goals`` (default: the current world's goals);
-        H is computed now from the current Q with η = ``params.eta`` and kept (Sec. 6.2: "calculated only once").
+        thresholds of Sec. 6.3); π^H is backpropagated from ``goals`` (default: the *known* final states,
+        :meth:`discovered_goals`, Sec. 4.2); H is computed now from the current Q with η = ``params.eta`` and
+        kept (Sec. 6.2: "calculated only once"). If no goal has been reached yet (default ``goals``), no state
+        gets a heuristic (π^H = -1, H = 0) and the learner goes on as plain Q-learning / SARSA.
 
         Args:
-            goals: goal state indices, bool mask [S] or [rows, cols]; default the world's goal cells.
+            goals: goal state indices, bool mask [S] or [rows, cols]; default the goal cells of the current
+                world that have been visited (reached) so far. Explicit goals are treated as known.
             min_visits: visit-count threshold of the sketch.
             min_fraction: visit-frequency threshold of the sketch.
         """
@@ -219,7 +253,21 @@ class GridSession:
                 f"build_heuristic is only for haql/hasarsa, this session runs {self.algo!r}"
             )
         if goals is None:
-            goal_idx = self.world.goal_states
+            # Sec. 4.2: "the algorithm generates the heuristic using all known final states" -- goals never
+            # reached are not known to the learner and must not leak into π^H.
+            goal_idx = self.discovered_goals()
+            if goal_idx.size == 0:
+                S = self.world.n_states
+                hp = HeuristicPolicy(
+                    policy=np.full(S, -1, dtype=np.int8),
+                    iteration=np.full(S, -1, dtype=np.int32),
+                    actions=np.zeros((S, 4), dtype=bool),
+                    goal_states=goal_idx.astype(np.int64),
+                )
+                self.policy[:] = -1
+                self.H[:] = 0.0
+                self.heuristic = hp
+                return hp
         else:
             g = np.asarray(goals)
             goal_idx = (
@@ -282,8 +330,9 @@ def run_learning(
     """Run independent sessions; session i is seeded ``SeedSequence(seed).spawn(sessions)[i]``.
 
     For haql/hasarsa, episodes 1..K-1 (K = ``accel_episode``) explore without heuristic while recording the
-    structure, the heuristic is built at the end of episode K-1 (Eq. (12)) and used from episode K on
-    (Sec. 6.2.1 uses K = 10). For q/sarsa ``accel_episode`` is ignored.
+    structure, the heuristic is built at the end of episode K-1 (Eq. (12)) from the goals reached so far and
+    used from episode K on (Sec. 6.2.1 uses K = 10); it is rebuilt whenever a further goal is reached
+    (Sec. 4.2, only matters for maps with several goals). For q/sarsa ``accel_episode`` is ignored.
     """
     if sessions < 1 or episodes < 0:
         raise ValueError(
@@ -307,6 +356,13 @@ def run_learning(
             out[i, :k] = sess.run_episodes(k)
             if k < episodes:
                 sess.build_heuristic()
+                # Sec. 4.2: while some goals are still unknown, go episode by episode and rebuild the
+                # heuristic when a new one is reached (the same random stream, so with every goal known --
+                # e.g. the single goal of Sec. 6.2 -- this is exactly one block of episodes).
+                while k < episodes and sess.has_undiscovered_goals():
+                    out[i, k] = sess.run_episodes(1)[0]
+                    k += 1
+                    sess.rebuild_heuristic_if_new_goal()
                 out[i, k:] = sess.run_episodes(episodes - k)
         else:
             out[i] = sess.run_episodes(episodes)
