@@ -1,4 +1,7 @@
-"""ROS-free core of HAQL: grid worlds, Q-learning, HAL/HAQL, Structure from Exploration, Heuristic Backpropagation, dynamic programming, experiments (Bianchi et al. 2008).
+"""ROS-free core of HAQL (Bianchi et al. 2008).
+
+Grid worlds, Q-learning, HAL/HAQL, Structure from Exploration, Heuristic Backpropagation, dynamic programming
+and the paper's grid experiments.
 
 Main entry points (imported lazily by their modules, so ``import haql_core`` stays cheap):
 ``haql_core.gridworld.GridWorld``, ``haql_core.session.GridSession`` / ``LearnerParams`` / ``run_learning``,
