@@ -1,0 +1,130 @@
+"""Conversions between ROS messages and the MCL core types (no algorithm logic here)."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+from builtin_interfaces.msg import Time
+from geometry_msgs.msg import Pose, PoseArray, PoseWithCovarianceStamped
+from haql_core.occupancy_map import OccupancyMap
+
+from .core import LocalizationError, PoseEstimate, SonarGeometry
+
+__all__ = [
+    "estimate_to_msg",
+    "map_from_occupancy_grid",
+    "particles_to_msg",
+    "pose_from_pose_msg",
+    "sonar_geometry_from_msg",
+    "stamp_from_ns",
+    "stamp_to_ns",
+    "yaw_from_quaternion",
+]
+
+OCCUPIED_THRESHOLD = 65
+"""OccupancyGrid values at or above this are obstacles (map_server's occupied_thresh 0.65); -1 is unknown."""
+
+
+def stamp_to_ns(stamp: Time) -> int:
+    """builtin_interfaces/Time -> integer nanoseconds."""
+    return int(stamp.sec) * 1_000_000_000 + int(stamp.nanosec)
+
+
+def stamp_from_ns(ns: int) -> Time:
+    """Integer nanoseconds -> builtin_interfaces/Time."""
+    return Time(sec=int(ns // 1_000_000_000), nanosec=int(ns % 1_000_000_000))
+
+
+def yaw_from_quaternion(q) -> float:
+    """Heading (rotation about z) of a geometry_msgs/Quaternion."""
+    return math.atan2(2.0 * (q.w * q.z + q.x * q.y), 1.0 - 2.0 * (q.y * q.y + q.z * q.z))
+
+
+def _set_yaw(q, yaw: float) -> None:
+    q.x, q.y = 0.0, 0.0
+    q.z, q.w = math.sin(0.5 * yaw), math.cos(0.5 * yaw)
+
+
+def pose_from_pose_msg(pose: Pose) -> tuple[float, float, float]:
+    """geometry_msgs/Pose -> (x, y, theta)."""
+    return float(pose.position.x), float(pose.position.y), yaw_from_quaternion(pose.orientation)
+
+
+def covariance_3x3(cov6: np.ndarray | list) -> np.ndarray:
+    """(x, y, yaw) block of a row-major 6x6 pose covariance."""
+    c = np.asarray(cov6, dtype=np.float64).reshape(6, 6)
+    idx = [0, 1, 5]
+    return c[np.ix_(idx, idx)]
+
+
+def estimate_to_msg(est: PoseEstimate, stamp: Time, frame_id: str) -> PoseWithCovarianceStamped:
+    """PoseEstimate -> geometry_msgs/PoseWithCovarianceStamped (6x6 covariance, x/y/yaw entries filled)."""
+    msg = PoseWithCovarianceStamped()
+    msg.header.stamp = stamp
+    msg.header.frame_id = frame_id
+    msg.pose.pose.position.x = float(est.x)
+    msg.pose.pose.position.y = float(est.y)
+    _set_yaw(msg.pose.pose.orientation, est.theta)
+    cov = np.zeros((6, 6))
+    idx = [0, 1, 5]
+    cov[np.ix_(idx, idx)] = est.covariance
+    msg.pose.covariance = cov.ravel().tolist()
+    return msg
+
+
+def particles_to_msg(particles: np.ndarray, stamp: Time, frame_id: str) -> PoseArray:
+    """Particle array (n, 3) -> geometry_msgs/PoseArray."""
+    msg = PoseArray()
+    msg.header.stamp = stamp
+    msg.header.frame_id = frame_id
+    poses = []
+    half = 0.5 * particles[:, 2]
+    sz, cz = np.sin(half), np.cos(half)
+    for (x, y, _), s, c in zip(particles.tolist(), sz.tolist(), cz.tolist()):
+        p = Pose()
+        p.position.x, p.position.y = x, y
+        p.orientation.z, p.orientation.w = s, c
+        poses.append(p)
+    msg.poses = poses
+    return msg
+
+
+def map_from_occupancy_grid(msg) -> OccupancyMap:
+    """nav_msgs/OccupancyGrid -> OccupancyMap (rows from the lowest y, as the message data).
+
+    Raises:
+        LocalizationError: empty grid, data size mismatch, bad resolution or a rotated origin.
+    """
+    w, h, res = int(msg.info.width), int(msg.info.height), float(msg.info.resolution)
+    if w == 0 or h == 0:
+        raise LocalizationError("map topic: the occupancy grid is empty")
+    if not (res > 0 and math.isfinite(res)):
+        raise LocalizationError(f"map topic: resolution must be positive, got {res}")
+    data = np.asarray(msg.data, dtype=np.int16)
+    if data.size != w * h:
+        raise LocalizationError(f"map topic: {data.size} cells for a {w} x {h} grid")
+    if abs(yaw_from_quaternion(msg.info.origin.orientation)) > 1e-6:
+        raise LocalizationError("map topic: rotated map origins are not supported")
+    grid = data.reshape(h, w)
+    unknown = grid < 0
+    occupied = (grid >= OCCUPIED_THRESHOLD) | unknown
+    return OccupancyMap(occupied=occupied, unknown=unknown, resolution=res,
+                        origin=(float(msg.info.origin.position.x), float(msg.info.origin.position.y)),
+                        source="map topic")
+
+
+def sonar_geometry_from_msg(msg, mount_xy: np.ndarray) -> SonarGeometry:
+    """haql_msgs/SonarArray (beam angles, cone, range limits) + mount positions (n, 2) -> SonarGeometry.
+
+    Raises:
+        LocalizationError: the message and the mount positions disagree on the number of sonars.
+    """
+    angles = np.asarray(msg.beam_angles, dtype=np.float64)
+    if angles.size != len(msg.ranges):
+        raise LocalizationError(f"sonar: {len(msg.ranges)} ranges but {angles.size} beam angles")
+    if mount_xy.shape[0] != angles.size:
+        raise LocalizationError(
+            f"sonar: {angles.size} beams but parameter sonar_mount_xy gives {mount_xy.shape[0]} mount positions")
+    mounts = np.column_stack([mount_xy, angles])
+    return SonarGeometry(mounts, float(msg.cone_width), float(msg.min_range), float(msg.max_range))

@@ -1,0 +1,270 @@
+"""ROS 2 node ``mcl``: a thin nav2_amcl-style wrapper around :class:`haql_localization.core.MonteCarloLocalization`.
+
+Subscribes ``odom`` (nav_msgs/Odometry) and ``sonar`` (haql_msgs/SonarArray), matched by header stamp; the map
+comes from the ``map`` topic (transient local) or the ``map_yaml`` parameter. Publishes ``mcl_pose``
+(geometry_msgs/PoseWithCovarianceStamped, one per sensor update, stamped with the sensor stamp) and
+``particle_cloud`` (geometry_msgs/PoseArray, every ``particle_cloud_every`` updates). Services
+``reinitialize_global_localization`` and ``request_nomotion_update`` (std_srvs/Empty) and ``set_initial_pose``
+(haql_msgs/ResetRobot: ``random_pose`` = global localization, else the given pose); topic ``initialpose``
+(geometry_msgs/PoseWithCovarianceStamped) as in nav2. Parameters = the fields of
+:class:`haql_localization.core.MclConfig` plus the node parameters below. Reference:
+``src/haql_localization/README.md``.
+"""
+
+from __future__ import annotations
+
+import math
+from collections import OrderedDict
+
+import numpy as np
+from geometry_msgs.msg import PoseArray, PoseWithCovarianceStamped
+from haql_core.occupancy_map import MapFormatError, load_map
+from haql_ros.node_main import UsageError, main_wrapper
+from haql_ros.qos import LATCHED, RELIABLE, SENSOR
+from nav_msgs.msg import OccupancyGrid, Odometry
+from rcl_interfaces.msg import ParameterDescriptor, ParameterType
+from rclpy.exceptions import ParameterException
+from rclpy.node import Node
+from std_srvs.srv import Empty
+
+from haql_msgs.msg import SonarArray
+from haql_msgs.srv import ResetRobot
+
+from . import conversions as conv
+from .core import LocalizationError, MclConfig, MonteCarloLocalization
+
+__all__ = ["MclNode", "main"]
+
+# Pioneer 2DX front sonar ring (ARIA p2dx.p), left to right: x, y of each transducer in base_link
+P2DX_MOUNT_XY = [0.069, 0.136, 0.114, 0.119, 0.148, 0.078, 0.166, 0.027,
+                 0.166, -0.027, 0.148, -0.078, 0.114, -0.119, 0.069, -0.136]
+
+NODE_PARAMETERS = {
+    "map_yaml": ("", "map_server yaml of the map; empty = take the map from the 'map' topic (transient local)"),
+    "sonar_mount_xy": (P2DX_MOUNT_XY, "x0, y0, x1, y1, ... position of each sonar in base_link (m), in the order "
+                                      "of SonarArray.ranges; beam angles, cone width and range limits come from "
+                                      "the SonarArray messages"),
+    "global_frame_id": ("map", "frame_id of mcl_pose and particle_cloud"),
+    "particle_cloud_every": (5, "publish particle_cloud every this many sensor updates (0 = never)"),
+    "initial_pose": ([0.0], "[x, y, theta] to start from set_initial_pose with the initial_cov_* variances; "
+                            "anything else starts from global localization"),
+    "max_pending": (50, "unmatched odom/sonar messages kept while waiting for their partner"),
+}
+
+
+class MclNode(Node):
+    """The MCL node (see the module docstring)."""
+
+    def __init__(self):
+        super().__init__("mcl")
+        self._fields = MclConfig.describe()
+        values = {}
+        try:
+            for name, meta in self._fields.items():
+                desc = ParameterDescriptor(name=name, description=meta["doc"], read_only=True)
+                values[name] = self.declare_parameter(name, meta["default"], desc).value
+            p = {}
+            for name, (default, doc) in NODE_PARAMETERS.items():
+                desc = ParameterDescriptor(name=name, description=doc, read_only=True)
+                if name == "sonar_mount_xy" or name == "initial_pose":
+                    desc.type = ParameterType.PARAMETER_DOUBLE_ARRAY
+                p[name] = self.declare_parameter(name, default, desc).value
+        except (ParameterException, TypeError, ValueError) as exc:
+            raise UsageError(f"parameter: {exc}".splitlines()[0]) from None
+        unknown = sorted(set(getattr(self, "_parameter_overrides", {})) - set(self._fields) - set(NODE_PARAMETERS)
+                         - {"use_sim_time"})
+        if unknown:
+            raise UsageError(f"unknown parameter(s): {', '.join(unknown)} (see src/haql_localization/README.md)")
+        try:
+            self.config = MclConfig(**values)
+        except (LocalizationError, TypeError) as exc:
+            raise UsageError(f"parameter {exc}") from None
+        mount_xy = np.asarray(p["sonar_mount_xy"], dtype=np.float64)
+        if mount_xy.size == 0 or mount_xy.size % 2 or not np.all(np.isfinite(mount_xy)):
+            raise UsageError(f"parameter sonar_mount_xy: expected x, y pairs, got {mount_xy.size} numbers")
+        self._mount_xy = mount_xy.reshape(-1, 2)
+        self._frame = str(p["global_frame_id"])
+        self._cloud_every = int(p["particle_cloud_every"])
+        self._max_pending = max(1, int(p["max_pending"]))
+        init = list(p["initial_pose"])
+        self._initial_pose = init if len(init) == 3 else None
+        self._map = None
+        if p["map_yaml"]:
+            try:
+                self._map = load_map(p["map_yaml"])
+            except MapFormatError as exc:
+                raise UsageError(str(exc)) from None
+        self.mcl: MonteCarloLocalization | None = None
+        self._geometry = None
+        self._odom: OrderedDict[int, tuple] = OrderedDict()
+        self._sonar: OrderedDict[int, SonarArray] = OrderedDict()
+        self._waiting: list[tuple[int, tuple, SonarArray]] = []  # matched pairs waiting for the map
+        self._last = None  # (stamp_ns, odom, ranges) of the last processed pair
+        self._updates = 0
+
+        self.pub_pose = self.create_publisher(PoseWithCovarianceStamped, "mcl_pose", RELIABLE)
+        self.pub_cloud = self.create_publisher(PoseArray, "particle_cloud", SENSOR)
+        self.create_subscription(Odometry, "odom", self._on_odom, RELIABLE)
+        self.create_subscription(SonarArray, "sonar", self._on_sonar, RELIABLE)
+        self.create_subscription(PoseWithCovarianceStamped, "initialpose", self._on_initialpose, RELIABLE)
+        if self._map is None:
+            self.create_subscription(OccupancyGrid, "map", self._on_map, LATCHED)
+        self.create_service(Empty, "reinitialize_global_localization", self._on_global)
+        self.create_service(Empty, "request_nomotion_update", self._on_nomotion)
+        self.create_service(ResetRobot, "set_initial_pose", self._on_set_initial_pose)
+        src = p["map_yaml"] or "the 'map' topic"
+        self.get_logger().info(f"mcl ready: map from {src}, {self.config.max_particles} particles max, "
+                               f"sensor_model={self.config.sensor_model}, seed={self.config.seed}")
+
+    # ------------------------------------------------------------------------------------------ inputs
+    def _on_map(self, msg: OccupancyGrid) -> None:
+        try:
+            new_map = conv.map_from_occupancy_grid(msg)
+        except LocalizationError as exc:
+            self.get_logger().error(f"{exc}; map ignored")
+            return
+        if self.mcl is not None and np.array_equal(new_map.occupied, self._map.occupied):
+            return
+        self._map = new_map
+        self.mcl = None  # rebuilt on the next sensor pair
+        self._drain()
+
+    def _on_odom(self, msg: Odometry) -> None:
+        self._odom[conv.stamp_to_ns(msg.header.stamp)] = conv.pose_from_pose_msg(msg.pose.pose)
+        self._match()
+
+    def _on_sonar(self, msg: SonarArray) -> None:
+        self._sonar[conv.stamp_to_ns(msg.header.stamp)] = msg
+        self._match()
+
+    def _match(self) -> None:
+        for stamp in sorted(set(self._odom) & set(self._sonar)):
+            odom, sonar = self._odom.pop(stamp), self._sonar.pop(stamp)
+            for buf in (self._odom, self._sonar):  # partners of older stamps will not come any more
+                for old in [s for s in buf if s < stamp]:
+                    del buf[old]
+            self._waiting.append((stamp, odom, sonar))
+        for buf in (self._odom, self._sonar):
+            while len(buf) > self._max_pending:
+                buf.popitem(last=False)
+        self._waiting = self._waiting[-self._max_pending:]
+        self._drain()
+
+    def _drain(self) -> None:
+        if self._map is None:
+            return
+        while self._waiting:
+            stamp, odom, sonar = self._waiting.pop(0)
+            self._process(stamp, odom, sonar)
+
+    def _ensure_filter(self, sonar: SonarArray) -> bool:
+        try:
+            geometry = conv.sonar_geometry_from_msg(sonar, self._mount_xy)
+        except LocalizationError as exc:
+            self.get_logger().error(f"{exc}; message ignored")
+            return False
+        if self.mcl is not None and self._geometry is not None and (
+                geometry.mounts.shape == self._geometry.mounts.shape
+                and np.allclose(geometry.mounts, self._geometry.mounts, atol=1e-6)
+                and math.isclose(geometry.cone_width, self._geometry.cone_width, abs_tol=1e-6)
+                and math.isclose(geometry.max_range, self._geometry.max_range, abs_tol=1e-6)
+                and math.isclose(geometry.min_range, self._geometry.min_range, abs_tol=1e-6)):
+            return True
+        if self.mcl is not None:
+            self.get_logger().warn("sonar geometry changed: rebuilding the filter")
+        try:
+            self.mcl = MonteCarloLocalization(self._map, geometry, self.config)
+            if self._initial_pose is not None:
+                self.mcl.set_initial_pose(*self._initial_pose)
+        except LocalizationError as exc:
+            self.get_logger().error(f"cannot build the filter: {exc}")
+            self.mcl = None
+            return False
+        self._geometry = geometry
+        self.get_logger().info(f"filter built: {self._map.cols} x {self._map.rows} cells, "
+                               f"{geometry.n_beams} sonars, cone {math.degrees(geometry.cone_width):.1f} deg")
+        return True
+
+    def _process(self, stamp: int, odom, sonar: SonarArray) -> None:
+        if not self._ensure_filter(sonar):
+            return
+        ranges = np.asarray(sonar.ranges, dtype=np.float64)
+        try:
+            est = self.mcl.update(odom, ranges)
+        except LocalizationError as exc:
+            self.get_logger().error(f"{exc}; message ignored (stamp {stamp} ns)")
+            return
+        self._last = (stamp, odom, ranges)
+        self._publish(est, stamp)
+
+    def _publish(self, est, stamp: int) -> None:
+        t = conv.stamp_from_ns(stamp)
+        self.pub_pose.publish(conv.estimate_to_msg(est, t, self._frame))
+        self._updates += 1
+        if self._cloud_every > 0 and self._updates % self._cloud_every == 0:
+            self.pub_cloud.publish(conv.particles_to_msg(self.mcl.particles, t, self._frame))
+
+    # ---------------------------------------------------------------------------------------- services
+    def _on_global(self, request, response):
+        if self.mcl is None:
+            self.get_logger().warn("reinitialize_global_localization: no filter yet (waiting for map and sonar)")
+            self._initial_pose = None
+            return response
+        self.mcl.global_localization()
+        self.get_logger().info("global localization: particles spread over the free space")
+        return response
+
+    def _on_nomotion(self, request, response):
+        if self.mcl is None or self._last is None:
+            self.get_logger().warn("request_nomotion_update: no sensor data yet")
+            return response
+        stamp, odom, ranges = self._last
+        self._publish(self.mcl.update(odom, ranges, force=True), stamp)
+        return response
+
+    def _set_pose(self, x, y, theta, cov=None) -> str:
+        if self.mcl is None:
+            if self._map is None or not bool(self._map.contains(x, y)):
+                return f"initial pose ({x:.3f}, {y:.3f}) rejected: no map yet or outside the map"
+            self._initial_pose = [x, y, theta]
+            return ""
+        self.mcl.set_initial_pose(x, y, theta, cov)
+        return ""
+
+    def _on_set_initial_pose(self, request, response):
+        try:
+            if request.random_pose:
+                if self.mcl is not None:
+                    self.mcl.global_localization()
+                else:
+                    self._initial_pose = None
+                err = ""
+            else:
+                err = self._set_pose(float(request.pose.x), float(request.pose.y), float(request.pose.theta))
+        except LocalizationError as exc:
+            err = str(exc)
+        response.success = not err
+        response.message = err or "ok"
+        if self.mcl is not None:
+            e = self.mcl.estimate
+            response.pose.x, response.pose.y, response.pose.theta = e.x, e.y, e.theta
+        if self._last is not None:
+            response.stamp = conv.stamp_from_ns(self._last[0])
+        if err:
+            self.get_logger().error(f"set_initial_pose: {err}")
+        return response
+
+    def _on_initialpose(self, msg: PoseWithCovarianceStamped) -> None:
+        x, y, th = conv.pose_from_pose_msg(msg.pose.pose)
+        cov = conv.covariance_3x3(msg.pose.covariance)
+        try:
+            err = self._set_pose(x, y, th, cov if np.any(cov) else None)
+        except LocalizationError as exc:
+            err = str(exc)
+        if err:
+            self.get_logger().error(f"initialpose: {err}")
+        else:
+            self.get_logger().info(f"initial pose set to ({x:.3f}, {y:.3f}, {th:.3f})")
+
+
+main = main_wrapper(MclNode, name="mcl")
