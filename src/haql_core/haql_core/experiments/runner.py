@@ -1,0 +1,242 @@
+"""Parallel, resumable, deterministic execution of experiment sessions.
+
+* **Seeds** (STYLE.md, convention 7): session ``i`` of configuration ``c`` of experiment ``e`` uses
+  ``SeedSequence(seed, spawn_key=(e, c.seed_index, i))`` -- exactly the ``i``-th child of
+  ``SeedSequence(seed).spawn(...)[e].spawn(...)[c]``. Q-learning and HAQL of the same session share the
+  seed; results never depend on the number or order of workers.
+* **Resume**: every finished session is written at once (atomically) to
+  ``<out>/<experiment>/sessions/<config>/<algorithm>_<i>.npz`` together with a key hashing its protocol,
+  parameters and seed. A rerun skips sessions whose file has the same key, so an interrupted run continues
+  where it stopped and gives identical results; a file with a different key is an error (other settings
+  were used in that directory).
+* **Parallelism**: a ``multiprocessing`` pool (default: all cores) with a tqdm progress bar; longest
+  sessions are started first.
+"""
+
+from __future__ import annotations
+
+import hashlib
+import json
+import multiprocessing as mp
+import os
+import signal
+import time
+from dataclasses import asdict, dataclass
+from pathlib import Path
+
+import numpy as np
+from tqdm import tqdm
+
+from .protocols import Config, ExperimentSpec, SessionRecord, run_session
+
+__all__ = ["ResultsMismatch", "SessionTask", "load_sessions", "plan_tasks", "run_tasks", "session_seed"]
+
+FORMAT_VERSION = 1
+
+
+class ResultsMismatch(RuntimeError):
+    """A stored session was produced with other settings than the ones requested."""
+
+
+def session_seed(root_seed: int, experiment_index: int, seed_index: int, session: int) -> np.random.SeedSequence:
+    """Seed of one session: ``SeedSequence(root_seed, spawn_key=(experiment, configuration, session))``."""
+    return np.random.SeedSequence(int(root_seed), spawn_key=(int(experiment_index), int(seed_index), int(session)))
+
+
+@dataclass(frozen=True)
+class SessionTask:
+    """One session to run: where it is stored and everything that determines its result."""
+
+    experiment: str
+    config: Config
+    algorithm: str
+    index: int
+    root_seed: int
+    experiment_index: int
+    path: str
+
+    @property
+    def seed(self) -> np.random.SeedSequence:
+        """The session's seed sequence."""
+        return session_seed(self.root_seed, self.experiment_index, self.config.seed_index, self.index)
+
+    @property
+    def key(self) -> str:
+        """Hash of protocol, parameters, algorithm and seed: equal keys mean equal results."""
+        blob = json.dumps(
+            {
+                "v": FORMAT_VERSION,
+                "protocol": self.config.protocol.digest(),
+                "params": self.config.params,
+                "algorithm": self.algorithm,
+                "seed": [self.root_seed, self.experiment_index, self.config.seed_index, self.index],
+            },
+            sort_keys=True,
+        )
+        return hashlib.sha256(blob.encode()).hexdigest()[:24]
+
+    @property
+    def cost(self) -> float:
+        """Rough relative run time, for longest-first scheduling."""
+        return self.config.protocol.episodes * (3.0 if self.config.protocol.changed_world else 1.0)
+
+
+def session_path(out: Path, experiment: str, config: str, algorithm: str, index: int) -> Path:
+    """File of one finished session."""
+    return Path(out) / experiment / "sessions" / config / f"{algorithm}_{index:03d}.npz"
+
+
+def plan_tasks(specs: list[ExperimentSpec], root_seed: int, out: Path) -> list[SessionTask]:
+    """Every session of ``specs``, in a fixed order."""
+    tasks = []
+    for spec in specs:
+        for cfg in spec.configs:
+            for algo in cfg.algorithms:
+                for i in range(spec.sessions):
+                    p = session_path(out, spec.name, cfg.name, algo, i)
+                    tasks.append(SessionTask(spec.name, cfg, algo, i, int(root_seed), spec.seed_index, str(p)))
+    return tasks
+
+
+def _stored_key(path: Path) -> str | None:
+    try:
+        with np.load(path) as z:
+            return str(z["key"])
+    except (OSError, KeyError, ValueError, EOFError):
+        return None  # missing or torn file: run the session again
+
+
+def _save(task: SessionTask, rec: SessionRecord, seconds: float) -> None:
+    path = Path(task.path)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    tmp = path.with_name(f".{path.stem}.{os.getpid()}.tmp.npz")
+    np.savez_compressed(
+        tmp,
+        steps=rec.steps,
+        truncated=rec.truncated,
+        heuristic_policy=rec.heuristic_policy,
+        key=np.str_(task.key),
+        seconds=np.float64(seconds),
+        meta=np.str_(
+            json.dumps(
+                {
+                    "experiment": task.experiment,
+                    "config": task.config.name,
+                    "algorithm": task.algorithm,
+                    "session": task.index,
+                    "seed": [task.root_seed, task.experiment_index, task.config.seed_index, task.index],
+                    "params": task.config.params,
+                    "protocol": {k: v for k, v in asdict(task.config.protocol).items() if "world" not in k},
+                }
+            )
+        ),
+    )
+    os.replace(tmp, path)
+
+
+def execute(task: SessionTask) -> tuple[str, int, float]:
+    """Run one session and store it. Returns (path, total steps, seconds)."""
+    t0 = time.perf_counter()
+    rec = run_session(task.config.protocol, task.algorithm, task.config.params, task.seed)
+    dt = time.perf_counter() - t0
+    _save(task, rec, dt)
+    return task.path, int(rec.steps.sum()), dt
+
+
+def _worker_init() -> None:
+    signal.signal(signal.SIGINT, signal.SIG_IGN)  # the parent handles Ctrl-C and terminates the pool
+
+
+def pending_tasks(tasks: list[SessionTask]) -> list[SessionTask]:
+    """Tasks without a valid stored result. Raises ResultsMismatch on a file made with other settings."""
+    todo = []
+    for t in tasks:
+        p = Path(t.path)
+        if not p.exists():
+            todo.append(t)
+            continue
+        key = _stored_key(p)
+        if key is None:
+            todo.append(t)
+        elif key != t.key:
+            raise ResultsMismatch(
+                f"{p}: stored session was produced with other settings (seed, parameters, episodes or maps); "
+                f"use another --out directory or delete {p.parent.parent.parent}"
+            )
+    return todo
+
+
+def run_tasks(tasks: list[SessionTask], workers: int = 0, progress: bool = True) -> dict:
+    """Run the tasks without a stored result, in parallel, storing each as it finishes.
+
+    Args:
+        tasks: from :func:`plan_tasks`.
+        workers: worker processes (0 = all cores; 1 = run in this process).
+        progress: show a tqdm progress bar.
+
+    Returns:
+        dict with ``ran`` (sessions run now), ``skipped`` (already stored), ``steps`` (actions executed
+        now), ``seconds`` (wall clock).
+
+    Raises:
+        KeyboardInterrupt: after terminating the workers; finished sessions stay stored.
+    """
+    todo = pending_tasks(tasks)
+    todo.sort(key=lambda t: -t.cost)  # stable: same-cost tasks keep the plan order
+    workers = workers or os.cpu_count() or 1
+    t0 = time.perf_counter()
+    total_steps = 0
+    bar = tqdm(total=len(todo), unit="session", disable=not progress or not todo, dynamic_ncols=True)
+    try:
+        if workers == 1 or len(todo) <= 1:
+            for t in todo:
+                bar.set_description(f"{t.experiment} {t.config.name} {t.algorithm}")
+                _, steps, _ = execute(t)
+                total_steps += steps
+                bar.update()
+        else:
+            ctx = mp.get_context("fork" if "fork" in mp.get_all_start_methods() else "spawn")
+            with ctx.Pool(min(workers, len(todo)), initializer=_worker_init) as pool:
+                try:
+                    for _, steps, _ in pool.imap_unordered(execute, todo, chunksize=1):
+                        total_steps += steps
+                        bar.update()
+                except BaseException:
+                    pool.terminate()
+                    raise
+    finally:
+        bar.close()
+    return {
+        "ran": len(todo),
+        "skipped": len(tasks) - len(todo),
+        "steps": total_steps,
+        "seconds": time.perf_counter() - t0,
+    }
+
+
+def load_sessions(spec: ExperimentSpec, out: Path) -> dict:
+    """Stored sessions of ``spec`` as arrays.
+
+    Returns:
+        ``{config_name: {algorithm: {"steps": int64[sessions, episodes], "truncated": bool[...],
+        "heuristic_policy": int8[sessions, S] or empty, "seconds": float64[sessions]}}}``.
+    """
+    data: dict = {}
+    for cfg in spec.configs:
+        data[cfg.name] = {}
+        for algo in cfg.algorithms:
+            steps, trunc, pol, secs = [], [], [], []
+            for i in range(spec.sessions):
+                p = session_path(out, spec.name, cfg.name, algo, i)
+                with np.load(p) as z:
+                    steps.append(z["steps"])
+                    trunc.append(z["truncated"])
+                    pol.append(z["heuristic_policy"])
+                    secs.append(float(z["seconds"]))
+            data[cfg.name][algo] = {
+                "steps": np.stack(steps),
+                "truncated": np.stack(trunc),
+                "heuristic_policy": np.stack(pol),
+                "seconds": np.array(secs),
+            }
+    return data
