@@ -181,6 +181,43 @@ def test_shipped_maps_are_the_designed_ones():
     diff = np.argwhere(op.wall != cl.wall)
     assert len(diff) == map_design.DOOR and (diff[:, 1] >= 55 - map_design.DOOR).all()  # the right hallway
     assert op.wall[27, 0] == 0 and op.wall[27, 54] == 0 and cl.wall[27, 54]
+    # Sec. 6.2.2 design: closing the right hallway must make the pre-change heuristic partly wrong -- a
+    # substantial region below the wall, right of the divider, went through the right hallway
+    mm = worlds.heuristic_mismatch(op, cl)
+    assert 0.10 < mm.wrong_fraction < 0.20 and 0.10 < mm.longer_fraction < 0.20
+    r, c = np.divmod(np.flatnonzero(mm.wrong), 55)
+    assert (r > 27).all() and (c > map_design.MODIFIED_ENV_DIVIDER[0]).all()
+    assert cl.mean_shortest_path() > op.mean_shortest_path()
+
+
+def test_heuristic_mismatch_hand_map():
+    # one horizontal wall, hallways at both ends: the right one is never strictly shorter, so closing it only
+    # makes the heuristic wrong in the corner cell below it, where N (first of the equal actions N, W) was taken
+    op = GridWorld.from_ascii("G....\n.###.\n.....\n")
+    cl = GridWorld.from_ascii("G....\n.####\n.....\n")
+    mm = worlds.heuristic_mismatch(op, cl)
+    assert mm.states == mm.with_heuristic == cl.start_states.size == 10
+    np.testing.assert_array_equal(np.flatnonzero(mm.wrong), [cl.state(2, 4)])
+    assert not mm.longer.any() and mm.wrong_fraction == pytest.approx(1 / 10)
+    # with a divider below the wall the route of the cell below the hallway gets longer (6 -> 8); the cell
+    # under it has two equally short routes (7) and took N towards the right hallway, wrong after the change
+    op2 = GridWorld.from_ascii("G....\n.###.\n..#..\n.....\n")
+    cl2 = GridWorld.from_ascii("G....\n.####\n..#..\n.....\n")
+    mm2 = worlds.heuristic_mismatch(op2, cl2)
+    np.testing.assert_array_equal(np.flatnonzero(mm2.wrong), [cl2.state(2, 4), cl2.state(3, 4)])
+    np.testing.assert_array_equal(np.flatnonzero(mm2.longer), [cl2.state(2, 4)])
+    # a session's own policy: states without a heuristic action are not counted
+    none = np.full(op.n_states, -1, dtype=np.int8)
+    mm3 = worlds.heuristic_mismatch(op, cl, none)
+    assert mm3.with_heuristic == 0 and not mm3.wrong.any() and mm3.wrong_fraction == 0.0
+
+
+def test_report_wording_when_no_range_is_significant():
+    from haql_core.experiments import report
+
+    assert report._all_sig_from(None) == "no episode range from which every episode is significant"
+    assert report._all_sig_from(1234) == "every episode significant from episode 1,234 on"
+    assert "never" not in report._majority_from(None)
     b, a = worlds.load_world("goal_repositioning_before"), worlds.load_world("goal_repositioning_after")
     assert b.goal[0, 54] and a.goal[54, 0] and np.array_equal(a.wall, b.wall)
 

@@ -158,8 +158,20 @@ def fig_ttest(t_curves, df: int, path: Path, title: str, *, levels=(0.05, 0.01, 
 
 
 def fig_policies(panels, path: Path) -> None:
-    """Side-by-side policies (Fig 14): panels = list of (world, policy, title)."""
+    """Side-by-side policies (Fig 14).
+
+    Args:
+        panels: list of (world, policy, title) or (world, policy, title, highlight), where ``highlight`` is a
+            bool[S] of cells shaded orange under the arrows (e.g. where the heuristic is wrong after the change).
+        path: PNG file.
+    """
     fig, axs = plt.subplots(1, len(panels), figsize=(6.5 * len(panels), 6.8), squeeze=False)
-    for ax, (w, pol, t) in zip(axs.flat, panels):
+    for ax, panel in zip(axs.flat, panels):
+        w, pol, t = panel[:3]
         draw_policy_on(ax, w, pol, t)
+        if len(panel) > 3 and panel[3] is not None and np.any(panel[3]):
+            mask = np.asarray(panel[3], dtype=bool).reshape(w.rows, w.cols)
+            rgba = np.zeros((w.rows, w.cols, 4))
+            rgba[mask] = (1.0, 0.55, 0.0, 0.45)
+            ax.imshow(rgba, extent=(-0.5, w.cols - 0.5, w.rows - 0.5, -0.5), interpolation="nearest")
     save(fig, path)

@@ -2,7 +2,8 @@
 
 The paper only shows pictures: "nine different configurations of a room with walls" of 55 x 55 positions
 with the goal in the upper-left corner (Fig 10), a room with one horizontal wall with hallways at both ends
-whose right hallway is closed from episode 10 (Fig 13), and a room with walls whose goal moves from the
+whose right hallway is closed from episode 10 (Fig 13; ours adds a secondary wall so that the closure matters,
+see :func:`modified_env_walls`), and a room with walls whose goal moves from the
 upper-right to the lower-left corner (Sec. 6.2.3). These functions draw our versions of them with long
 one-cell-thick wall segments and doors 3 cells wide. The shipped ASCII files in ``maps/`` were written by
 :func:`write_all` and a test checks that they still match; the outer boundary of the grid is the room's
@@ -84,15 +85,35 @@ def room_walls(config: int) -> np.ndarray:
     return w
 
 
+MODIFIED_ENV_WALL_ROW = 27
+"""Row of the horizontal wall of the Sec. 6.2.2 map (hallways at its left and right ends)."""
+
+MODIFIED_ENV_DIVIDER = (27, 51)
+"""Column and last row of the secondary wall of the Sec. 6.2.2 map: it hangs from the horizontal wall down to
+row 51, leaving a 3-cell door (rows 52-54) at the bottom."""
+
+
 def modified_env_walls(closed: bool) -> np.ndarray:
     """Wall mask of Sec. 6.2.2 / Fig 13: a horizontal wall with hallways at its left and right ends.
+
+    The main feature is the wall on row 27 with 3-cell hallways at both ends (columns 0-2 and 52-54). A
+    secondary vertical wall hangs from it in column 27 down to row 51 (door at the bottom, rows 52-54), as the
+    rooms of Fig 10 have secondary walls. Without it no cell's shortest route to the upper-left goal would
+    be strictly shorter through the right hallway on a 4-connected grid, and closing that hallway would make
+    the heuristic wrong only in the ~3 cells right below it. With it, the cells of the lower-right room
+    near the wall (about a half-triangle, ~12 % of the map) go through the right hallway before the change
+    and must go round the divider and through the left hallway after it: there the heuristic built from
+    episodes 1-9 is wrong (Sec. 6.2.2: "a heuristic that is not completely adequate").
 
     Args:
         closed: False for Fig 13-a (both hallways open, episodes 1-9), True for Fig 13-b (right hallway
             closed, episode 10 onwards).
     """
     w = np.zeros((SIZE, SIZE), dtype=bool)
-    _hwall(w, 27, DOOR, SIZE - 1 if closed else SIZE - 1 - DOOR)
+    row = MODIFIED_ENV_WALL_ROW
+    _hwall(w, row, DOOR, SIZE - 1 if closed else SIZE - 1 - DOOR)
+    col, last = MODIFIED_ENV_DIVIDER
+    _vwall(w, col, row + 1, last)
     return w
 
 

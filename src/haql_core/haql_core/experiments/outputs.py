@@ -14,7 +14,7 @@ from haql_core import stats
 from haql_core.gridworld import GridWorld
 from haql_core.heuristic import heuristic_backpropagation
 
-from . import analysis, figures
+from . import analysis, figures, worlds
 from .protocols import ExperimentSpec
 
 SIGNIFICANCE = {"6.2.1": 0.0001, "6.2.2": 0.05, "6.2.3": 0.01}
@@ -194,9 +194,16 @@ def _modified_env(spec, data, groups, comps, d: Path) -> dict:
     )
     pols = data[cfg.name]["haql"]["heuristic_policy"]
     optimal = heuristic_backpropagation(w_closed, w_closed.goal)
+    wrong0 = worlds.heuristic_mismatch(w_open, w_closed, pols[0]).wrong if len(pols) else None
     figures.fig_policies(
         [
-            (w_open, pols[0], f"(a) heuristic extracted after episode {acc - 1} (session 0)"),
+            (
+                w_open,
+                pols[0],
+                f"(a) heuristic after episode {acc - 1} (session 0); orange: not optimal after the change "
+                f"({int(wrong0.sum())} states)",
+                wrong0,
+            ),
             (w_closed, optimal.policy, "(b) optimal policy for the modified environment"),
         ],
         d / "fig14_heuristic_vs_optimal.png",
@@ -220,16 +227,20 @@ def _modified_env(spec, data, groups, comps, d: Path) -> dict:
     )
     level = SIGNIFICANCE["6.2.2"]
     sig = _significance(comp, level)
-    # Agreement of the extracted heuristic with the optimal actions of the modified map (Fig 14).
-    free = w_closed.is_free & ~w_closed.is_goal
-    agree = []
-    wrong_side = []
+    # How wrong the extracted heuristic is on the modified map (Fig 14): per session, the start states whose
+    # heuristic action is not a shortest-path action of the closed map.
+    r_all, c_all = np.divmod(np.arange(w_closed.n_states), w_closed.cols)
+    lower_right = (r_all > w_closed.rows // 2) & (c_all > w_closed.cols // 2)  # the lower-right quadrant
+    wrong_n, wrong_frac, wrong_lr = [], [], []
     for pol in pols:
-        defined = (pol >= 0) & free
-        ok = optimal.actions[np.flatnonzero(defined), pol[defined]]
-        agree.append(float(ok.mean()))
-        wrong_side.append(int(defined.sum() - ok.sum()))
+        mm = worlds.heuristic_mismatch(w_open, w_closed, pol)
+        wrong_n.append(int(mm.wrong.sum()))
+        wrong_frac.append(mm.wrong_fraction)
+        wrong_lr.append(float((mm.wrong & lower_right).sum()) / max(int(mm.wrong.sum()), 1))
+    design = worlds.heuristic_mismatch(w_open, w_closed)
     first = min(60, n_ep)
+    after = np.arange(n_ep) >= acc - 1
+    nonsig = [int(e) + 1 for e in np.flatnonzero(~sig & after)]
     return {
         "acc": acc,
         "episodes": n_ep,
@@ -237,19 +248,35 @@ def _modified_env(spec, data, groups, comps, d: Path) -> dict:
         "df": comp.test.df,
         "level": level,
         "haql_before": float(h[:, acc - 2].mean()),
+        "q_before": float(q[:, acc - 2].mean()),
         "haql_acc_ep": float(h[:, acc - 1].mean()),
+        "haql_acc_ep_max": int(h[:, acc - 1].max()),
+        "haql_acc_ep_long": int((h[:, acc - 1] > 10 * w_closed.mean_shortest_path()).sum()),
         "q_acc_ep": float(q[:, acc - 1].mean()),
+        "p_acc_ep": float(comp.test.p[acc - 1]),
+        "haql_to60": float(h[:, acc - 1 : first - 1].mean()) if first > acc else float("nan"),
+        "q_to60": float(q[:, acc - 1 : first - 1].mean()) if first > acc else float("nan"),
         "haql_after": float(h[:, acc - 1 :].mean()),
         "optimum": w_closed.mean_shortest_path(),
+        "optimum_open": w_open.mean_shortest_path(),
         "eps_optimum": eps_greedy_optimum(w_closed, cfg.params["epsilon"]),
         "q_last": float(q[:, -max(1, n_ep // 10) :].mean()),
         "haql_last": float(h[:, -max(1, n_ep // 10) :].mean()),
+        "haql_last_median": float(np.median(h[:, -max(1, n_ep // 10) :])),
         "sig_frac_before60": float(sig[acc - 1 : first - 1].mean()) if first > acc else float("nan"),
         "sig_frac_from60": float(sig[first - 1 :].mean()),
         "sig_first_majority": _first_majority(sig, acc),
         "sig_first_all": _first_all_significant(sig, acc),
-        "heuristic_agreement": float(np.mean(agree)),
-        "heuristic_wrong_states": float(np.mean(wrong_side)),
+        "nonsig_after_acc": nonsig[:20],
+        "nonsig_after_acc_count": len(nonsig),
+        "heuristic_agreement": 1.0 - float(np.mean(wrong_frac)) if wrong_frac else float("nan"),
+        "heuristic_wrong_fraction": float(np.mean(wrong_frac)) if wrong_frac else float("nan"),
+        "heuristic_wrong_states": float(np.mean(wrong_n)) if wrong_n else float("nan"),
+        "heuristic_wrong_lower_right": float(np.mean(wrong_lr)) if wrong_lr else float("nan"),
+        "design_wrong_fraction": design.wrong_fraction,
+        "design_wrong_states": int(design.wrong.sum()),
+        "design_longer_fraction": design.longer_fraction,
+        "design_states": design.states,
         "truncation": _truncation(groups),
     }
 

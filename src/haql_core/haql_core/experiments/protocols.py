@@ -245,8 +245,8 @@ def experiment_specs(
         elif name == "6.2.2":
             proto = Protocol(
                 eps[name],
-                worlds.map_text("modified_env_open"),
-                changed_world=worlds.map_text("modified_env_closed"),
+                worlds.map_text(worlds.MODIFIED_ENV_MAPS[0]),
+                changed_world=worlds.map_text(worlds.MODIFIED_ENV_MAPS[1]),
                 change_at=acceleration_episode,
                 heuristic_after=acceleration_episode - 1,
             )

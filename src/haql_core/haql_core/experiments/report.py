@@ -19,6 +19,20 @@ def _f(x, nd=1) -> str:
     return f"{x:,.{nd}f}"
 
 
+def _all_sig_from(first) -> str:
+    """Where every later episode is significant: ``first`` is a 1-based episode or None (no such range)."""
+    if first is None:
+        return "no episode range from which every episode is significant"
+    return f"every episode significant from episode {first:,} on"
+
+
+def _majority_from(first, window: int = 20) -> str:
+    """Where every later ``window``-episode window has a significant majority (None: no such range)."""
+    if first is None:
+        return f"no episode range from which every {window}-episode window has a significant majority"
+    return f"every {window}-episode window has a significant majority from episode {first:,} on"
+
+
 def _pct(x) -> str:
     return "n/a" if not np.isfinite(x) else f"{100 * x:.1f} %"
 
@@ -72,8 +86,7 @@ def section_unknown_env(m: dict, cap: int) -> str:
         ),
         f'| "from the tenth iteration onwards [...] remarkably distinct behavior [...] significance level of 0.01 %" '
         f"(Fig 12) | \\|T\\| above the 0.01 % bound ({_f(m['bound'], 2)}, df = {m['df']}) with HAQL better in "
-        f"{_pct(m['sig_frac'])} of episodes {m['acc']}-{m['episodes']}; every episode significant from episode "
-        f"{_f(m['sig_first_all'], 0)} on."
+        f"{_pct(m['sig_frac'])} of episodes {m['acc']}-{m['episodes']}; {_all_sig_from(m['sig_first_all'])}."
         + (f" Not significant: episodes {', '.join(map(str, m['nonsig_after_acc']))}." if m["nonsig_after_acc"] else "")
         + " |",
         f'| episodes 1-{m["acc"] - 1}: HAQL "behaves similarly to Q-Learning" | '
@@ -102,13 +115,31 @@ def section_unknown_env(m: dict, cap: int) -> str:
 
 def section_modified_env(m: dict, cap: int) -> str:
     """Sec. 6.2.2."""
+    acc = m["acc"]
+    nonsig = m["nonsig_after_acc"]
+    nonsig_txt = (
+        f" Not significant: {m['nonsig_after_acc_count']} episodes"
+        + (
+            f" ({', '.join(map(str, nonsig))}{', ...' if m['nonsig_after_acc_count'] > len(nonsig) else ''})"
+            if nonsig
+            else ""
+        )
+        + "."
+        if m["nonsig_after_acc_count"]
+        else ""
+    )
+    worse = m["haql_acc_ep"] > m["haql_before"]
     L = [
         "## 6.2.2 Navigation in a modified environment (Figs 13-16)",
         "",
         (
             f"{m['n']} sessions per algorithm, {m['episodes']} episodes; the right hallway is closed at the start of episode "
-            f"{m['acc']}, the heuristic is built at the end of episode {m['acc'] - 1} from the structure seen before. "
-            "Maps: [fig13_modified_env_maps.png](6.2.2/fig13_modified_env_maps.png)."
+            f"{acc}, the heuristic is built at the end of episode {acc - 1} from the structure seen before. "
+            "Maps: [fig13_modified_env_maps.png](6.2.2/fig13_modified_env_maps.png). Besides the horizontal wall with "
+            "hallways at both ends (Fig 13), our map has a secondary wall hanging from it in the lower half, with a door "
+            "at the bottom: from the lower-right room near the wall the right hallway is the shortest route before the "
+            f"change, so closing it lengthens the shortest path of {_pct(m['design_longer_fraction'])} of the "
+            f"{m['design_states']:,} start states (mean shortest path {_f(m['optimum_open'])} -> {_f(m['optimum'])} steps)."
         ),
         "",
         "![Fig 14](6.2.2/fig14_heuristic_vs_optimal.png)",
@@ -119,33 +150,43 @@ def section_modified_env(m: dict, cap: int) -> str:
         "|---|---|",
         (
             f'| the extracted heuristic "is very similar to the optimal policy for the environment with closed hallway" '
-            f"(Fig 14) | on average {_pct(m['heuristic_agreement'])} of the states with a heuristic action get an optimal "
-            f"action of the modified map; {_f(m['heuristic_wrong_states'])} states per session point the wrong way "
-            "(mostly below the wall on the right, towards the closed hallway). |"
+            f"(Fig 14) | the heuristic action of {_pct(m['heuristic_wrong_fraction'])} of the states that have one is not an "
+            f"optimal action of the modified map ({_f(m['heuristic_wrong_states'])} states per session, mean over sessions; "
+            f"{_pct(m['heuristic_wrong_lower_right'])} of them in the lower-right quadrant, leading to the closed "
+            f"hallway); {_pct(m['heuristic_agreement'])} agree with the optimal policy. With full knowledge of the map "
+            f"the heuristic would be wrong in {m['design_wrong_states']:,} states ({_pct(m['design_wrong_fraction'])}). |"
         ),
         (
             f'| "at the start of the acceleration process [...] a worsening of performance occurs" | HAQL mean '
-            f"{_f(m['haql_before'])} steps in episode {m['acc'] - 1}, {_f(m['haql_acc_ep'])} in episode {m['acc']} "
-            f"(Q-learning {_f(m['q_acc_ep'])} in episode {m['acc']}). |"
+            f"{_f(m['haql_before'])} steps in episode {acc - 1} (still plain Q-learning: no heuristic yet), "
+            f"{_f(m['haql_acc_ep'])} in episode {acc} (Q-learning {_f(m['q_acc_ep'])}, p = {m['p_acc_ep']:.2f}): "
+            + (f"more than in episode {acc - 1}. " if worse else f"not more than in episode {acc - 1}. ")
+            + f"In episode {acc} {m['haql_acc_ep_long']} of {m['n']} HAQL sessions took more than 10 x the shortest path "
+            f"({_f(m['optimum'])}), the longest {m['haql_acc_ep_max']:,} steps. "
+            + f"Episodes {acc}-59: HAQL {_f(m['haql_to60'])} on average (Q-learning {_f(m['q_to60'])}). |"
         ),
         (
             f'| "from the 60th iteration onward the majority of the results is significantly distinct [...] confidence '
             f'level of at least 95 %" (Fig 16) | HAQL significantly better (p < 0.05) in {_pct(m["sig_frac_from60"])} of '
-            f"episodes 60-{m['episodes']} ({_pct(m['sig_frac_before60'])} of episodes {m['acc']}-59); every 20-episode "
-            f"window has a significant majority from episode {_f(m['sig_first_majority'], 0)} on; all episodes significant "
-            f"from {_f(m['sig_first_all'], 0)} on. |"
+            f"episodes 60-{m['episodes']} ({_pct(m['sig_frac_before60'])} of episodes {acc}-59); "
+            f"{_majority_from(m['sig_first_majority'])}; {_all_sig_from(m['sig_first_all'])}.{nonsig_txt} |"
         ),
         (
             f'| HAQL "overcomes" the partly wrong heuristic | HAQL mean {_f(m["haql_after"])} steps over episodes '
-            f"{m['acc']}-{m['episodes']}, {_f(m['haql_last'])} in the last 10 %; Q-learning {_f(m['q_last'])} in the last 10 %;"
+            f"{acc}-{m['episodes']}, {_f(m['haql_last'])} in the last 10 % (median episode {_f(m['haql_last_median'])}); Q-learning {_f(m['q_last'])} in the last 10 %;"
             f" shortest path {_f(m['optimum'])}, optimal policy run ε-greedily {_f(m['eps_optimum'])}. |"
         ),
         "",
         (
-            "Note: with one horizontal wall and the goal in a corner, a path through the right hallway is never shorter "
-            "than one through the left hallway on a 4-connected grid, so the heuristic built before the change can only "
-            "be wrong where equally short paths led through the right hallway (the cells right below it). How much the "
-            "closed hallway hurts HAQL therefore depends on the map; the paper's map is not published."
+            "Note: with only one horizontal wall and the goal in a corner (our first design), a path through the right "
+            "hallway is never strictly shorter than one through the left hallway on a 4-connected grid, so the "
+            "heuristic was wrong in only ~3 cells, HAQL showed no worsening at all and was significant from episode 10. "
+            "The secondary wall makes the heuristic partly wrong, as the paper intends; how much the closure hurts "
+            "depends on the map, and the paper's map is not published. H is computed once (Sec. 6.2), so the wrong "
+            "heuristic actions keep their bonus: HAQL ignores them only where Q has learned that they are worse by more "
+            "than H (>= η = 1). A heuristic action that now runs into the closed hallway never gets there: its "
+            "Q-learning fixed point −1 + γ max Q(s, ·) is only 1 + (1 − γ) V(s) < 1 below the best action while "
+            "V(s) < 0, so in the cells right below the closed hallway only ε-exploration gets the agent out."
         ),
         "",
         f"Step cap {cap:,} steps per episode:",
@@ -217,7 +258,7 @@ def section_goal_repositioning(m: dict, cap: int) -> str:
         f'99 %" (Fig 18) | HAQL significantly better (p < 0.01) in {_pct(base["sig_frac"])} of episodes '
         f"{mv + 1}-{m['episodes']} ("
         + ", ".join(f"{_pct(fr)} of {a}-{b}" for a, b, fr in base["sig_windows"])
-        + f"); every episode significant from {_f(base['sig_first_all'], 0)} on. Late episodes are not always "
+        + f"); {_all_sig_from(base['sig_first_all'])}. Late episodes are not always "
         "significant because Q-learning relearns and its occasional long episodes make its variance large. |",
         "",
     ]
