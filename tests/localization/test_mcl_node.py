@@ -13,6 +13,7 @@ pytest.importorskip("haql_msgs")
 from geometry_msgs.msg import PoseArray, PoseWithCovarianceStamped
 from haql_ros.qos import RELIABLE, SENSOR
 from haql_ros.service import call_service
+from ros_harness import HarnessError
 from nav_msgs.msg import Odometry
 from std_srvs.srv import Empty
 
@@ -71,6 +72,22 @@ def test_poses_follow_ground_truth_with_the_sensor_stamps(ros):
     req.pose.x, req.pose.y, req.pose.theta = 2.0, 1.5, 0.3
     res = call_service(reset, req, ros.executor, 20.0)
     assert res.success
+    # Start-up race (as in the learner node): mcl's odom/sonar subscriptions may not be matched with the
+    # simulator's publishers yet when the first reset publishes, and volatile messages sent before the match
+    # are gone. Re-send the reset (same pose) until mcl answers one; every later message is then delivered.
+    for _ in range(20):
+        stamp = _ns(res.stamp)
+        try:
+            ros.wait_until(lambda: any(_ns(m.header.stamp) == stamp for m in poses), "first mcl_pose",
+                           timeout=10.0, watch=[mcl])
+            break
+        except HarnessError as exc:
+            if "timed out" not in str(exc):
+                raise
+        res = call_service(reset, req, ros.executor, 20.0)
+        assert res.success
+    else:
+        raise AssertionError("mcl never answered a reset within 200 s")
     errors = []
     for code in [0, 2, 0, 3, 3, 0, 1, 2, 0, 0, 3, 0]:
         res = call_service(act, ExecuteAction.Request(action=code), ros.executor, 20.0)
