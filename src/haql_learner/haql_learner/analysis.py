@@ -1,0 +1,172 @@
+"""``haql-analyze``: Table III, Figs 21-24 and a markdown report from a results directory or an MCAP bag.
+
+    haql-analyze results/robot              # in-process driver output
+    haql-analyze bags/main.mcap --out results/main_report
+
+The metrics are the pure functions of :mod:`haql_learner.metrics`; reading is :mod:`haql_learner.results`
+(result directories) or :mod:`haql_learner.bag` (MCAP, ROS 2 profile). A truncated or foreign bag is a
+one-line error with exit code 2.
+"""
+
+from __future__ import annotations
+
+import argparse
+import csv
+import math
+import sys
+from pathlib import Path
+
+import numpy as np
+
+from . import figures
+from .metrics import PAPER, TEST_NAME, RunData, steps_matrix, table_iii
+
+__all__ = ["analyze_path", "load_any", "main", "write_report"]
+
+
+def load_any(path: Path) -> RunData:
+    """RunData from a results directory or an ``.mcap`` file.
+
+    Raises:
+        ValueError: unreadable input (the message names the file and the problem).
+    """
+    path = Path(path)
+    if path.is_dir():
+        if (path / "sessions").is_dir():
+            from .results import load_results
+
+            return load_results(path)
+        bags = sorted(path.glob("*.mcap"))
+        if not bags:
+            raise ValueError(f"{path}: neither a results directory (sessions/) nor a directory with .mcap bags")
+        from .bag import load_bag
+
+        data = RunData(source=str(path))
+        for b in bags:
+            part = load_bag(b)
+            data.episodes += part.episodes
+            data.visits.update(part.visits)
+            data.heuristics.update(part.heuristics)
+            data.paths.update(part.paths)
+        return data
+    if not path.exists():
+        raise ValueError(f"{path}: no such file or directory")
+    from .bag import load_bag
+
+    return load_bag(path)
+
+
+def _fmt(v: float) -> str:
+    return "n/a" if not math.isfinite(v) else f"{v:,.0f}"
+
+
+def write_report(data: RunData, out_dir: Path) -> Path:
+    """Write episodes.csv, the figures and report.md into ``out_dir``; return the report path."""
+    out_dir = Path(out_dir)
+    out_dir.mkdir(parents=True, exist_ok=True)
+    if not data.episodes:
+        raise ValueError(f"{data.source}: no episodes found")
+    keys = ["algorithm", "session", "episode", "steps", "reached_goal", "truncated", "heuristic_active",
+            "ground_truth_in_goal", "total_reward", "wall_seconds"]
+    with open(out_dir / "episodes.csv", "w", newline="") as f:
+        w = csv.DictWriter(f, fieldnames=keys, extrasaction="ignore")
+        w.writeheader()
+        for e in sorted(data.episodes, key=lambda e: (e["algorithm"], e["session"], e["episode"])):
+            w.writerow({k: e.get(k, "") for k in keys})
+    figs = {
+        "fig21": figures.fig21_visits_sketch(data, out_dir / "fig21_visits_sketch.png"),
+        "fig22": figures.fig22_heuristic(data, out_dir / "fig22_heuristic.png"),
+        "fig23": figures.fig23_learning_curve(data, out_dir / "fig23_learning_curve.png"),
+        "fig24": figures.fig24_paths(data, out_dir / "fig24_paths.png"),
+    }
+    lines = [f"# Robot experiment (Bianchi et al. (2008), Sec. 6.3) — {data.source}", ""]
+    mats = {a: steps_matrix(data.episodes, a) for a in data.algorithms()}
+    lines.append("## Steps to the goal per episode (mean over sessions)")
+    lines.append("")
+    for alg, (ids, m) in mats.items():
+        if m.size:
+            means = ", ".join(_fmt(v) for v in m.mean(axis=0))
+            lines.append(f"- **{alg}** ({len(ids)} sessions): {means}")
+    goal_rows = [e for e in data.episodes if "reached_goal" in e]
+    if goal_rows:
+        reached = sum(bool(e["reached_goal"]) for e in goal_rows)
+        truth = sum(bool(e.get("ground_truth_in_goal")) for e in goal_rows if e["reached_goal"])
+        trunc = sum(bool(e.get("truncated")) for e in goal_rows)
+        lines += ["", f"Episodes that reached the goal (localization estimate): {reached} of {len(goal_rows)}; "
+                  f"ground truth inside the goal region at those ends: {truth} of {reached}; "
+                  f"cut by the step cap: {trunc}."]
+    lines += ["", "## Table III (episodes 5–9)", ""]
+    if "q" in mats and "haql" in mats and mats["q"][1].size and mats["haql"][1].size:
+        rows = table_iii(mats["q"][1], mats["haql"][1])
+        lines += ["| Episode | Q-learning (measured) | HAQL (measured) | \\|T\\| | p | paper Q | paper HAQL "
+                  "| paper \\|T\\| |",
+                  "|---|---|---|---|---|---|---|---|"]
+        for r in rows:
+            pq = PAPER["table_iii"].get(r.episode)
+            paper = (f"{pq[0]:,} ± {pq[1]:,} | {pq[2]} ± {pq[3]} | {pq[4]}" if pq else " | | ")
+            lines.append(f"| {r.episode} | {_fmt(r.q_mean)} ± {_fmt(r.q_std)} | {_fmt(r.haql_mean)} ± "
+                         f"{_fmt(r.haql_std)} | {r.abs_t:.3f} | {r.p_value:.2g} | {paper} |")
+        if rows:
+            lines += ["", f"Test: {TEST_NAME}; n = {rows[0].n_q} Q-learning and {rows[0].n_haql} HAQL sessions "
+                      f"(paper: {PAPER['sessions']} each; its \"confidence level\" column is the p-value, "
+                      "0.01–0.02 %)."]
+        if not rows:
+            lines.append("Fewer than 5 episodes per session: no Table III rows.")
+    else:
+        lines.append("Table III needs both algorithms.")
+    ex = []
+    for alg in ("q", "haql"):
+        ks = sorted(k for k in data.paths if k[0] == alg and k[2] == 5)
+        if ks:
+            ex.append(f"{alg}: {len(data.paths[ks[0]]) - 1} steps (session {ks[0][1]})")
+    if ex:
+        lines += ["", f"Episode-5 example paths (Fig 24): {'; '.join(ex)} — paper: Q-learning "
+                  f"{PAPER['example_path']['q']:,} vs HAQL {PAPER['example_path']['haql']} steps."]
+        for alg in ("q", "haql"):
+            ks = sorted(k for k in data.paths if k[0] == alg and k[2] == 5)
+            if ks:
+                p = data.paths[ks[0]]
+                err = np.hypot(p[:, 0] - p[:, 3], p[:, 1] - p[:, 4])
+                lines.append(f"- {alg}: localization error along the path mean {err.mean():.3f} m, "
+                             f"max {err.max():.3f} m")
+    lines += ["", "## Figures", ""]
+    for name, p in figs.items():
+        lines.append(f"- {name}: {p.name if p else 'not available (no data for it in this input)'}")
+    report = out_dir / "report.md"
+    report.write_text("\n".join(lines) + "\n")
+    return report
+
+
+def analyze_path(path: Path, out_dir: Path | None = None) -> Path:
+    """Load ``path`` (results dir or bag) and write the report; default output ``<path>_report/``."""
+    path = Path(path)
+    data = load_any(path)
+    if out_dir is None:
+        out_dir = path / "report" if path.is_dir() else path.with_name(path.stem + "_report")
+    return write_report(data, out_dir)
+
+
+def main(argv=None) -> int:
+    """Console entry point ``haql-analyze``."""
+    p = argparse.ArgumentParser(prog="haql-analyze", description="Table III and Figs 21-24 (Bianchi et al. "
+                                "(2008), Sec. 6.3) from a results directory or an MCAP bag.")
+    p.add_argument("input", help="results directory (haql-robot) or .mcap bag (or a directory of bags)")
+    p.add_argument("--out", default=None, help="output directory (default: next to the input)")
+    a = p.parse_args(argv)
+    try:
+        report = analyze_path(Path(a.input), Path(a.out) if a.out else None)
+    except ValueError as exc:
+        print(f"haql-analyze: error: {exc}", file=sys.stderr)
+        return 2
+    print(f"report: {report}")
+    print(f"figures: {report.parent}/fig2*.png")
+    return 0
+
+
+def entry() -> None:
+    """``console_scripts`` wrapper: exit with :func:`main`'s code."""
+    sys.exit(main())
+
+
+if __name__ == "__main__":
+    entry()

@@ -1,0 +1,272 @@
+"""In-process driver of the robot experiment: ``haql-robot run`` and ``haql-robot reproduce`` (Sec. 6.3).
+
+Runs the same core classes as the node graph (simulator core, MCL core, Structure from Exploration,
+Heuristic Backpropagation, the tabular learner) in the lockstep order of ARCHITECTURE.md, without ROS:
+
+    haql-robot run --algorithm haql --seed 1 --episodes 10 --max-steps 20000
+    haql-robot reproduce --sessions 30 --out results/robot          # 30 x 10 x {q, haql}, resumable
+
+Seeding (STYLE.md, convention 7): session k of a run with root seed S uses
+``SeedSequence(S, spawn_key=(k,)).spawn(3)`` for (learner, simulator, MCL); Q-learning and HAQL session k share
+those seeds (paired sessions: identical first episodes until HAQL's heuristic kicks in). Results do not
+depend on the number of workers.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import platform
+import subprocess
+import sys
+import time
+from dataclasses import asdict
+from multiprocessing import get_context
+from pathlib import Path
+
+import numpy as np
+
+from .environment import IdealizedRobot
+from .learner import LearnerConfig
+from .results import session_path, write_session
+from .session import run_session
+
+__all__ = ["main", "run_one_session", "session_seeds"]
+
+
+class UsageError(Exception):
+    """A user mistake; printed as one line, exit code 2."""
+
+
+def session_seeds(seed: int, session: int) -> tuple[np.random.SeedSequence, int, int]:
+    """(learner seed sequence, simulator seed, MCL seed) of one session."""
+    learner, sim, mcl = np.random.SeedSequence(seed, spawn_key=(session,)).spawn(3)
+    return learner, int(sim.generate_state(1)[0] & 0x7FFFFFFF), int(mcl.generate_state(1)[0] & 0x7FFFFFFF)
+
+
+def make_environment(kind: str, sim_seed: int, mcl_seed: int, particles: int = 10000, map_yaml: str = "",
+                     walls=()):
+    """The robot environment of a session.
+
+    ``sim``: simulator + MCL; ``sim-truth``: simulator with the true pose as estimate; ``ideal``: the
+    idealized empty box of :class:`IdealizedRobot` (perfect localization, no simulator); ``ideal-arena``: the
+    same model with the wall rectangles of haql_sim's default arena.
+    """
+    if kind == "ideal":
+        return IdealizedRobot(np.random.default_rng(sim_seed), walls=walls)
+    if kind == "ideal-arena":
+        from haql_sim.arena import default_arena_walls
+
+        return IdealizedRobot(np.random.default_rng(sim_seed), walls=default_arena_walls())
+    if kind in ("sim", "sim-truth"):
+        from .simulated import SimulatedRobot, SimulatedRobotConfig
+
+        return SimulatedRobot(SimulatedRobotConfig(sim_seed=sim_seed, mcl_seed=mcl_seed, particles=particles,
+                                                   map_yaml=map_yaml,
+                                                   localization="truth" if kind == "sim-truth" else "mcl"))
+    raise UsageError(f"unknown environment {kind!r} (expected sim, sim-truth, ideal or ideal-arena)")
+
+
+def run_one_session(task: dict) -> dict:
+    """Run one session described by ``task`` and write its result files; returns a summary dict.
+
+    ``task`` keys: root, algorithm, session, seed, env, particles, map_yaml, learner (LearnerConfig fields),
+    record_paths.
+    """
+    alg, k, seed = task["algorithm"], int(task["session"]), int(task["seed"])
+    lss, sim_seed, mcl_seed = session_seeds(seed, k)
+    cfg = LearnerConfig.from_dict({**task["learner"], "algorithm": alg})
+    env = make_environment(task["env"], sim_seed, mcl_seed, task.get("particles", 10000),
+                           task.get("map_yaml", ""))
+    t0 = time.perf_counter()
+    try:
+        res = run_session(env, cfg, np.random.default_rng(lss), session=k,
+                          record_paths=tuple(task.get("record_paths", (5,))))
+    finally:
+        if hasattr(env, "close"):
+            env.close()
+    wall = time.perf_counter() - t0
+    meta = {"seed": seed, "sim_seed": sim_seed, "mcl_seed": mcl_seed, "env": task["env"],
+            "particles": task.get("particles"), "learner": asdict(cfg), "wall_seconds": wall}
+    if task.get("root"):
+        write_session(Path(task["root"]), alg, k, res, meta)
+    return {"algorithm": alg, "session": k, "steps": res.steps.tolist(), "wall_seconds": wall}
+
+
+def _versions() -> dict:
+    out = {"python": platform.python_version()}
+    for mod in ("numpy", "scipy", "pybullet", "numba"):
+        try:
+            m = __import__(mod)
+            out[mod] = getattr(m, "__version__", "?")
+        except Exception:  # noqa: BLE001 - optional packages
+            pass
+    return out
+
+
+def _git_commit() -> str:
+    try:
+        r = subprocess.run(["git", "rev-parse", "HEAD"], capture_output=True, text=True, timeout=5,
+                           cwd=Path(__file__).resolve().parent)
+        return r.stdout.strip() or "unknown"
+    except (OSError, subprocess.SubprocessError):
+        return "unknown"
+
+
+def _learner_args(p: argparse.ArgumentParser) -> None:
+    d = LearnerConfig()
+    g = p.add_argument_group("learner (Bianchi et al. (2008), Sec. 6.3)")
+    g.add_argument("--episodes", type=int, default=d.episodes, help="episodes per session (10)")
+    g.add_argument("--acceleration-episode", type=int, default=d.acceleration_episode,
+                   help="first HAQL episode using the heuristic (5)")
+    g.add_argument("--alpha", type=float, default=d.alpha, help="learning rate (0.1)")
+    g.add_argument("--gamma", type=float, default=d.gamma, help="discount (0.99)")
+    g.add_argument("--epsilon", type=float, default=d.epsilon, help="exploration rate (0.1)")
+    g.add_argument("--eta", type=float, default=d.eta, help="heuristic margin of Eq. (12) (5; see README)")
+    g.add_argument("--max-steps", type=int, default=d.max_steps, help="step cap per episode, 0 = none")
+    g.add_argument("--visit-threshold", type=float, default=d.visit_threshold,
+                   help="minimum visits of a map-sketch cell (Fig 21)")
+    p.add_argument("--env", choices=("sim", "sim-truth", "ideal", "ideal-arena"), default="sim",
+                   help="sim: pybullet simulator + MCL (default); sim-truth: simulator, true pose as estimate; "
+                   "ideal: perfect localization in an empty box, no simulator; ideal-arena: that model with the "
+                   "default arena's walls")
+    p.add_argument("--particles", type=int, default=10000, help="MCL particles (10,000)")
+    p.add_argument("--map", default="", help="map_server yaml of the arena (default: haql_sim's arena)")
+    p.add_argument("--seed", type=int, default=0, help="root seed")
+
+
+def _learner_dict(a) -> dict:
+    d = {"episodes": a.episodes, "acceleration_episode": a.acceleration_episode, "alpha": a.alpha,
+         "gamma": a.gamma, "epsilon": a.epsilon, "eta": a.eta, "max_steps": a.max_steps,
+         "visit_threshold": a.visit_threshold}
+    LearnerConfig.from_dict(d)  # validate early
+    return d
+
+
+def _parser() -> argparse.ArgumentParser:
+    p = argparse.ArgumentParser(prog="haql-robot", description="Robot experiment of Bianchi et al. (2008), "
+                                "Sec. 6.3, in-process (no ROS).")
+    sub = p.add_subparsers(dest="command", required=True)
+    r = sub.add_parser("run", help="one session of one algorithm, printing steps per episode")
+    r.add_argument("--algorithm", choices=("q", "haql"), default="haql")
+    r.add_argument("--session", type=int, default=0, help="session index (selects the session's seeds)")
+    r.add_argument("--out", default="", help="results directory to write the session into (optional)")
+    _learner_args(r)
+    b = sub.add_parser("reproduce", help="sessions x episodes x {q, haql}, parallel, resumable, then analysis")
+    b.add_argument("--sessions", type=int, default=30, help="sessions per algorithm (30)")
+    b.add_argument("--algorithms", default="q,haql", help="comma-separated subset of q,haql")
+    b.add_argument("--workers", type=int, default=os.cpu_count() or 1, help="parallel processes")
+    b.add_argument("--out", default="results/robot", help="results directory")
+    b.add_argument("--no-analysis", action="store_true", help="skip the analysis at the end")
+    _learner_args(b)
+    return p
+
+
+def _cmd_run(a) -> int:
+    task = {"root": a.out or None, "algorithm": a.algorithm, "session": a.session, "seed": a.seed, "env": a.env,
+            "particles": a.particles, "map_yaml": a.map, "learner": _learner_dict(a)}
+    out = run_one_session(task)
+    for i, s in enumerate(out["steps"], 1):
+        print(f"episode {i:2d}: {s} steps")
+    n = sum(out["steps"])
+    print(f"{a.algorithm} session {a.session} seed {a.seed}: {n} actions in {out['wall_seconds']:.1f} s "
+          f"({n / max(out['wall_seconds'], 1e-9):.0f} actions/s)")
+    return 0
+
+
+def _cmd_reproduce(a) -> int:
+    from tqdm import tqdm
+
+    algs = [s.strip() for s in a.algorithms.split(",") if s.strip()]
+    bad = sorted(set(algs) - {"q", "haql"})
+    if bad or not algs:
+        raise UsageError(f"--algorithms: unknown algorithm(s) {', '.join(bad) or '(none)'}")
+    if a.sessions < 1 or a.workers < 1:
+        raise UsageError("--sessions and --workers must be >= 1")
+    root = Path(a.out)
+    root.mkdir(parents=True, exist_ok=True)
+    learner = _learner_dict(a)
+    config = {"command": "haql-robot reproduce", "argv": sys.argv[1:], "sessions": a.sessions, "algorithms": algs,
+              "seed": a.seed, "env": a.env, "particles": a.particles, "map": a.map, "learner": learner,
+              "git_commit": _git_commit(), "versions": _versions()}
+    cfg_path = root / "config.json"
+    if cfg_path.exists():
+        old = json.loads(cfg_path.read_text())
+        keys = ("seed", "env", "particles", "map", "learner")
+        if any(old.get(k) != config[k] for k in keys):
+            raise UsageError(f"{cfg_path}: existing results were made with other settings; use another --out")
+    cfg_path.write_text(json.dumps(config, indent=1))
+    # HAQL first: short sessions give early feedback; Q-learning sessions interleave by index.
+    tasks = [{"root": str(root), "algorithm": alg, "session": k, "seed": a.seed, "env": a.env,
+              "particles": a.particles, "map_yaml": a.map, "learner": learner}
+             for k in range(a.sessions) for alg in algs]
+    todo = [t for t in tasks if not session_path(root, t["algorithm"], t["session"]).exists()]
+    print(f"{len(tasks) - len(todo)} of {len(tasks)} sessions already done in {root}; running {len(todo)} "
+          f"on {a.workers} worker(s)")
+    t0 = time.perf_counter()
+    actions = 0
+    if todo:
+        bar = tqdm(total=len(todo), unit="session", desc="sessions")
+        if a.workers == 1:
+            it = map(run_one_session, todo)
+            pool = None
+        else:
+            pool = get_context("spawn").Pool(a.workers)
+            it = pool.imap_unordered(run_one_session, todo)
+        try:
+            for out in it:
+                actions += sum(out["steps"])
+                bar.set_postfix_str(f"{out['algorithm']}#{out['session']}: {sum(out['steps'])} steps")
+                bar.update()
+        finally:
+            bar.close()
+            if pool is not None:
+                pool.terminate()
+                pool.join()
+    wall = time.perf_counter() - t0
+    print(f"done: {actions} actions in {wall:.0f} s ({actions / max(wall, 1e-9):.0f} actions/s over all workers)")
+    if not a.no_analysis:
+        from .analysis import analyze_path
+
+        report = analyze_path(root, root / "report")
+        print(f"report: {report}")
+    return 0
+
+
+def _raise_interrupt(*_):
+    raise KeyboardInterrupt
+
+
+def main(argv=None) -> int:
+    """Console entry point ``haql-robot``."""
+    import signal
+
+    a = _parser().parse_args(argv)
+    old = signal.signal(signal.SIGTERM, _raise_interrupt)  # SIGTERM like Ctrl-C: stop workers, keep results
+    try:
+        if a.command == "run":
+            return _cmd_run(a)
+        return _cmd_reproduce(a)
+    except UsageError as exc:
+        print(f"haql-robot: error: {exc}", file=sys.stderr)
+        return 2
+    except ValueError as exc:
+        print(f"haql-robot: error: {exc}", file=sys.stderr)
+        return 2
+    except KeyboardInterrupt:
+        print("haql-robot: interrupted; finished sessions are kept, rerun the same command to resume",
+              file=sys.stderr)
+        return 130
+    finally:
+        signal.signal(signal.SIGTERM, old)
+
+
+def entry() -> None:
+    """``console_scripts`` wrapper: exit with :func:`main`'s code."""
+    sys.exit(main())
+
+
+if __name__ == "__main__":
+    entry()
+

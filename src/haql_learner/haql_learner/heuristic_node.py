@@ -1,0 +1,141 @@
+"""ROS 2 node ``heuristic`` (``ros2 run haql_learner heuristic``): Heuristics from Exploration over the graph.
+
+A thin wrapper around :class:`~haql_learner.structure.StructureFromExploration` and
+:func:`~haql_learner.heuristic.build_robot_heuristic` (Bianchi et al. (2008), Sec. 4, 6.3):
+
+* subscribes to the pose estimates (``mcl_pose``) and to ``learning_step`` (the action and ``bumped`` of each
+  step, whose stamp is the stamp of the estimate after it); it feeds the same records as the in-process
+  driver: the reset estimate starts an episode (a visit), every step's estimate is a visit plus a move or a
+  failure record;
+* publishes the visit map (``structure/visits``) every ``publish_every`` steps and the thresholded sketch
+  (``structure/sketch``) as nav_msgs/OccupancyGrid (scaled 0-100, for Foxglove/RViz);
+* publishes the number of steps it has recorded on ``structure/steps`` (std_msgs/UInt64) after each one: the
+  learner waits until it equals the number of steps it published before calling ``build_heuristic``, so the
+  heuristic is built from exactly the same records as in-process;
+* ``build_heuristic`` (haql_msgs/BuildHeuristic) builds and returns pi^H, also published latched on
+  ``heuristic`` (haql_msgs/Heuristic); ``query_heuristic`` (haql_msgs/QueryHeuristic) answers pi^H(s).
+"""
+
+from __future__ import annotations
+
+import bisect
+
+from geometry_msgs.msg import PoseWithCovarianceStamped
+from haql_ros.node_main import UsageError, main_wrapper
+from haql_ros.qos import LATCHED, LOSSLESS, RELIABLE
+from nav_msgs.msg import OccupancyGrid
+from rcl_interfaces.msg import ParameterDescriptor
+from rclpy.exceptions import ParameterException
+from rclpy.node import Node
+from std_msgs.msg import UInt64
+
+from haql_msgs.msg import Heuristic, LearningStep
+from haql_msgs.srv import BuildHeuristic, QueryHeuristic
+
+from . import conversions as conv
+from .heuristic import NO_ACTION, RobotAction, build_robot_heuristic
+from .state import GEOMETRY_PARAMETERS, geometry_from_values
+from .structure import StructureFromExploration
+
+__all__ = ["HeuristicNode", "main"]
+
+_PARAMS = {
+    "visit_threshold": (2.0, "minimum visits of a sketch cell when the request gives none (Fig 21)"),
+    "min_moves": (1, "minimum observed moves between two sketch cells for the heuristic to cross their border"),
+    "eta": (5.0, "eta of Eq. (12), reported in the Heuristic message (the learner applies it)"),
+    "pose_topic": ("mcl_pose", "pose estimate topic (geometry_msgs/PoseWithCovarianceStamped)"),
+    "publish_every": (100, "publish the visit map every this many steps (0 = only on build)"),
+}
+
+
+class HeuristicNode(Node):
+    """The heuristic node (see the module docstring)."""
+
+    def __init__(self):
+        """Parameters, records, topics and services."""
+        super().__init__("heuristic")
+        try:
+            self.p = {k: self.declare_parameter(k, v, ParameterDescriptor(description=d, read_only=True)).value
+                      for k, (v, d) in {**_PARAMS, **GEOMETRY_PARAMETERS}.items()}
+            self.space, self.goal = geometry_from_values(self.p)
+        except (ParameterException, TypeError, ValueError) as exc:
+            raise UsageError(f"parameter: {str(exc).splitlines()[0]}") from None
+        self.structure = StructureFromExploration(self.space)
+        self.heuristic = None
+        self._stamps: list[int] = []
+        self._poses: list[tuple] = []
+        self._theta = None
+        self._last_stamp = 0
+        self._steps = 0
+        self.pub_visits = self.create_publisher(OccupancyGrid, "structure/visits", LATCHED)
+        self.pub_sketch = self.create_publisher(OccupancyGrid, "structure/sketch", LATCHED)
+        self.pub_heuristic = self.create_publisher(Heuristic, "heuristic", LATCHED)
+        self.pub_count = self.create_publisher(UInt64, "structure/steps", RELIABLE)
+        self.create_subscription(PoseWithCovarianceStamped, self.p["pose_topic"], self._on_pose, LOSSLESS)
+        self.create_subscription(LearningStep, "learning_step", self._on_step, LOSSLESS)
+        self.create_service(BuildHeuristic, "build_heuristic", self._on_build)
+        self.create_service(QueryHeuristic, "query_heuristic", self._on_query)
+
+    def _on_pose(self, msg):
+        t = conv.stamp_to_ns(msg.header.stamp)
+        i = bisect.bisect(self._stamps, t)
+        self._stamps.insert(i, t)
+        self._poses.insert(i, conv.pose_from_msg(msg))
+        if len(self._stamps) > 20000:
+            del self._stamps[:10000]
+            del self._poses[:10000]
+
+    def _on_step(self, msg):
+        t = conv.stamp_to_ns(msg.header.stamp)
+        self._last_stamp = t
+        if msg.step == 1:  # the estimate just before this step is the reset estimate of the episode
+            i = bisect.bisect_left(self._stamps, t) - 1
+            if i >= 0:
+                x, y, th = self._poses[i]
+                self.structure.start_episode(x, y)
+                self._theta = th
+        a = int(msg.action)
+        translation = 1 if a == RobotAction.AHEAD else -1 if a == RobotAction.BACK else 0
+        e = msg.estimate
+        self.structure.observe(e.x, e.y, self._theta, translation, bool(msg.bumped))
+        self._theta = e.theta
+        self._steps += 1
+        self.pub_count.publish(UInt64(data=self._steps))
+        n = int(self.p["publish_every"])
+        if n > 0 and self._steps % n == 0:
+            self.pub_visits.publish(conv.grid_msg(self.structure.visits, self.space, t))
+
+    def _on_build(self, request, response):
+        thr = float(request.visit_threshold) if request.visit_threshold > 0 else float(self.p["visit_threshold"])
+        h = build_robot_heuristic(self.structure, self.goal, thr, int(self.p["min_moves"]))
+        self.heuristic = h
+        msg = conv.heuristic_msg(h, float(self.p["eta"]), self._last_stamp)
+        self.pub_visits.publish(conv.grid_msg(self.structure.visits, self.space, self._last_stamp))
+        self.pub_sketch.publish(conv.grid_msg(h.sketch.astype(float), self.space, self._last_stamp))
+        self.pub_heuristic.publish(msg)
+        reached = h.defined_cells - len(h.goal_cells)
+        response.success = reached > 0
+        response.message = (f"heuristic defined in {h.defined_cells} cells (threshold {thr:g}, "
+                            f"{int(h.sketch.sum())} sketch cells)" if reached > 0 else
+                            "the sketch does not connect to any goal cell: heuristic empty")
+        response.heuristic = msg
+        return response
+
+    def _on_query(self, request, response):
+        s = int(request.state)
+        h = self.heuristic
+        if h is None or not 0 <= s < self.space.n_states or h.action(s) == NO_ACTION:
+            response.defined = False
+            return response
+        cell, _ = self.space.decode(s)
+        response.defined = True
+        response.action = int(h.action(s))
+        response.direction = float(h.direction.flat[cell])
+        return response
+
+
+main = main_wrapper(HeuristicNode, name="heuristic")
+
+
+if __name__ == "__main__":
+    main()

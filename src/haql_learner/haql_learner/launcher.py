@@ -1,0 +1,289 @@
+"""``haql-launch``: the robot experiment as a node graph, every node its own process, recorded to MCAP.
+
+    haql-launch --algorithms haql,q --sessions 1 --episodes 6 --max-steps 2000 --bag bags/run.mcap
+
+For each (algorithm, session) it starts ``simulator`` (haql_sim), ``mcl`` (haql_localization) and
+``heuristic`` + ``learner`` (haql_learner), each found the way ``ros2 run`` finds it
+(``haql_ros.run.resolve_executable``: ``<prefix>/lib/<pkg>/<exe>`` from the ament index), waits for the
+learner to finish and stops the others; one ``recorder`` (haql_ros) records every topic of the whole run.
+The run gets its own ``ROS_DOMAIN_ID`` (claimed with ``haql_ros.domain.claim_domain_id``) and
+localhost-only discovery. Seeds per session are those of the in-process driver (``haql-robot``).
+
+Shutdown: processes are stopped SIGINT -> SIGTERM -> SIGKILL, the recorder last, so the bag is complete.
+Ctrl-C does the same. If any node dies while a session runs, the run stops with a one-line message naming
+the node, its exit code and its log file; the bag is still closed properly. Exit codes: 0 done, 1 a node
+failed, 2 usage error, 130 interrupted.
+"""
+
+from __future__ import annotations
+
+import argparse
+import os
+import signal
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+from .driver import session_seeds
+
+__all__ = ["GraphRun", "main"]
+
+
+class LaunchError(RuntimeError):
+    """The run cannot continue (a node died, an executable is missing); one-line message."""
+
+
+def _resolve(spec: str) -> list[str]:
+    """Command of an executable: ``pkg/exe`` as ``ros2 run`` finds it, or a ``.py`` file run by this python."""
+    if spec.endswith(".py"):
+        if not Path(spec).is_file():
+            raise LaunchError(f"executable script {spec} not found")
+        return [sys.executable, spec]
+    from haql_ros.run import ResolveError, resolve_executable
+
+    pkg, _, exe = spec.partition("/")
+    try:
+        return [str(resolve_executable(pkg, exe))]
+    except ResolveError as exc:
+        raise LaunchError(str(exc)) from None
+
+
+def _params(d: dict) -> list[str]:
+    out = ["--ros-args"]
+    for k, v in d.items():
+        if isinstance(v, bool):
+            v = "true" if v else "false"
+        out += ["-p", f"{k}:={v}"]
+    return out
+
+
+class _Proc:
+    def __init__(self, name: str, argv: list[str], env: dict, log_dir: Path):
+        self.name = name
+        self.log_path = log_dir / f"{name}.log"
+        self._log = open(self.log_path, "ab")
+        self.p = subprocess.Popen(argv, env=env, stdout=self._log, stderr=subprocess.STDOUT,
+                                  stdin=subprocess.DEVNULL, start_new_session=True)
+
+    def poll(self):
+        return self.p.poll()
+
+    def stop(self, timeout: float = 10.0) -> int | None:
+        for sig, t in ((signal.SIGINT, timeout), (signal.SIGTERM, 5.0)):
+            if self.p.poll() is not None:
+                break
+            self.p.send_signal(sig)
+            try:
+                self.p.wait(timeout=t)
+            except subprocess.TimeoutExpired:
+                continue
+        if self.p.poll() is None:
+            try:
+                os.killpg(self.p.pid, signal.SIGKILL)
+            except ProcessLookupError:
+                pass
+            self.p.wait(timeout=10)
+        self._log.close()
+        return self.p.returncode
+
+    def tail(self, n: int = 1) -> str:
+        try:
+            lines = [s for s in self.log_path.read_text(errors="replace").splitlines() if s.strip()]
+        except OSError:
+            return ""
+        return " | ".join(lines[-n:])
+
+
+class GraphRun:
+    """One launched run: domain, log directory, recorder, and per-session node groups."""
+
+    def __init__(self, bag: Path, log_dir: Path, domain_id: int | None = None,
+                 executables: dict | None = None):
+        """Claim a domain id (unless given) and prepare the environment of the child processes."""
+        self.bag = bag
+        self.log_dir = log_dir
+        log_dir.mkdir(parents=True, exist_ok=True)
+        self.lease = None
+        if domain_id is None:
+            from haql_ros.domain import claim_domain_id
+
+            self.lease = claim_domain_id()
+            domain_id = self.lease.domain_id
+        self.domain_id = domain_id
+        self.env = dict(os.environ, ROS_DOMAIN_ID=str(domain_id), ROS_AUTOMATIC_DISCOVERY_RANGE="LOCALHOST",
+                        PYTHONUNBUFFERED="1")
+        self.exe = {"simulator": "haql_sim/simulator", "mcl": "haql_localization/mcl",
+                    "heuristic": "haql_learner/heuristic", "learner": "haql_learner/learner",
+                    "recorder": "haql_ros/recorder", **(executables or {})}
+        self.procs: list[_Proc] = []
+        self.recorder: _Proc | None = None
+
+    def start(self, name: str, params: dict, tag: str = "") -> _Proc:
+        """Start one node process with ROS parameters."""
+        kind = name.split("#")[0]
+        argv = _resolve(self.exe[kind]) + _params(params)
+        p = _Proc(name + tag, argv, self.env, self.log_dir)
+        self.procs.append(p)
+        return p
+
+    def start_recorder(self) -> None:
+        """Start the recorder of the whole run (all topics)."""
+        self.bag.parent.mkdir(parents=True, exist_ok=True)
+        if self.bag.exists():
+            self.bag.unlink()
+        self.recorder = self.start("recorder", {"output": str(self.bag)})
+
+    def run_session(self, algorithm: str, session: int, seed: int, learner: dict, particles: int,
+                    timeout: float, map_yaml: str = "", geometry: dict | None = None) -> None:
+        """Start simulator, mcl, heuristic, learner for one session; wait for the learner; stop the group."""
+        _, sim_seed, mcl_seed = session_seeds(seed, session)
+        tag = f"_{algorithm}_{session}"
+        geometry = geometry or {}
+        m = {"map_yaml": map_yaml} if map_yaml else {}
+        group = [
+            self.start("simulator", {"seed": sim_seed, **m}, tag),
+            self.start("mcl", {"seed": mcl_seed, "max_particles": particles, **m}, tag),
+            self.start("heuristic", {"eta": float(learner.get("eta", 5.0)), **geometry}, tag),
+        ]
+        lp = {**learner, **geometry, "algorithm": algorithm, "seed": seed, "session": session, "timeout": timeout,
+              "wait_for_subscribers": 2}
+        lrn = self.start("learner", lp, tag)
+        group.append(lrn)
+        try:
+            while True:
+                rc = lrn.poll()
+                if rc is not None:
+                    if rc != 0:
+                        raise LaunchError(f"node learner exited with code {rc} in {algorithm} session {session}: "
+                                          f"{lrn.tail()} (log {lrn.log_path})")
+                    break
+                for p in group[:-1] + ([self.recorder] if self.recorder else []):
+                    rc = p.poll()
+                    if rc is not None:
+                        raise LaunchError(f"node {p.name} exited with code {rc} during {algorithm} session "
+                                          f"{session}: {p.tail()} (log {p.log_path})")
+                time.sleep(0.05)
+        finally:
+            for p in reversed(group):
+                p.stop()
+
+    def close(self) -> None:
+        """Stop every process, the recorder last (the bag gets its summary), release the domain id."""
+        for p in reversed(self.procs):
+            if p is not self.recorder:
+                p.stop()
+        if self.recorder is not None:
+            self.recorder.stop(timeout=20.0)
+        if self.lease is not None:
+            self.lease.release()
+            self.lease = None
+
+
+def _parser() -> argparse.ArgumentParser:
+    p = argparse.ArgumentParser(prog="haql-launch", description="Run the Sec. 6.3 robot experiment as a ROS 2 "
+                                "node graph (separate processes) and record it to MCAP.")
+    p.add_argument("--algorithms", default="haql,q", help="comma-separated, run in this order (haql,q)")
+    p.add_argument("--sessions", type=int, default=1, help="sessions per algorithm")
+    p.add_argument("--first-session", type=int, default=0, help="index of the first session")
+    p.add_argument("--episodes", type=int, default=10)
+    p.add_argument("--max-steps", type=int, default=0, help="step cap per episode (0 = none)")
+    p.add_argument("--eta", type=float, default=5.0)
+    p.add_argument("--seed", type=int, default=0)
+    p.add_argument("--particles", type=int, default=10000)
+    p.add_argument("--bag", default="", help="output bag (default bags/<run-name>.mcap)")
+    p.add_argument("--run-name", default="", help="run name (default robot_<UTC time>)")
+    p.add_argument("--timeout", type=float, default=60.0, help="per-wait timeout of the learner (s)")
+    p.add_argument("--map", default="", help="map_server yaml of the arena (simulator and mcl)")
+    p.add_argument("--geometry", action="append", default=[], metavar="NAME=VALUE",
+                   help="state grid / goal parameter for learner and heuristic (cells_x, cells_y, cell_size, "
+                   "heading_sectors, goal_x_min, goal_x_max, goal_y_min, goal_y_max), repeatable")
+    p.add_argument("--executable", action="append", default=[], metavar="NODE=PKG/EXE",
+                   help="use another executable for a node (simulator, mcl, heuristic, learner, recorder); "
+                   "PKG/EXE as ros2 run, or a .py file")
+    p.add_argument("--param", action="append", default=[], metavar="NAME=VALUE",
+                   help="extra learner parameter (LearnerConfig field), repeatable")
+    return p
+
+
+def main(argv=None) -> int:
+    """Console entry point ``haql-launch``."""
+    a = _parser().parse_args(argv)
+    algs = [s.strip() for s in a.algorithms.split(",") if s.strip()]
+    if not algs or set(algs) - {"q", "haql"}:
+        print(f"haql-launch: error: --algorithms must be a subset of q,haql, got {a.algorithms!r}", file=sys.stderr)
+        return 2
+    if a.sessions < 1 or a.episodes < 1 or a.max_steps < 0:
+        print("haql-launch: error: --sessions and --episodes must be >= 1, --max-steps >= 0", file=sys.stderr)
+        return 2
+    learner = {"episodes": a.episodes, "max_steps": a.max_steps, "eta": a.eta}
+    for kv in a.param:
+        k, sep, v = kv.partition("=")
+        if not sep:
+            print(f"haql-launch: error: --param {kv!r}: expected NAME=VALUE", file=sys.stderr)
+            return 2
+        learner[k] = v
+    from .state import GEOMETRY_PARAMETERS
+
+    geometry = {}
+    for kv in a.geometry:
+        k, sep, v = kv.partition("=")
+        if not sep or k not in GEOMETRY_PARAMETERS:
+            print(f"haql-launch: error: --geometry {kv!r}: expected NAME=VALUE with NAME one of "
+                  f"{', '.join(GEOMETRY_PARAMETERS)}", file=sys.stderr)
+            return 2
+        default = GEOMETRY_PARAMETERS[k][0]
+        try:
+            geometry[k] = type(default)(v)
+        except ValueError:
+            print(f"haql-launch: error: --geometry {kv!r}: {k} must be a {type(default).__name__}", file=sys.stderr)
+            return 2
+    exes = {}
+    for kv in a.executable:
+        k, sep, v = kv.partition("=")
+        if not sep or k not in ("simulator", "mcl", "heuristic", "learner", "recorder"):
+            print(f"haql-launch: error: --executable {kv!r}: expected NODE=PKG/EXE with NODE one of simulator, "
+                  "mcl, heuristic, learner, recorder", file=sys.stderr)
+            return 2
+        exes[k] = v
+    name = a.run_name or time.strftime("robot_%Y%m%d_%H%M%S", time.gmtime())
+    bag = Path(a.bag) if a.bag else Path("bags") / f"{name}.mcap"
+    try:
+        run = GraphRun(bag, bag.parent / f"{bag.stem}_logs", executables=exes)
+    except RuntimeError as exc:
+        print(f"haql-launch: error: {exc}", file=sys.stderr)
+        return 1
+    interrupted = False
+
+    def _sigterm(*_):
+        raise KeyboardInterrupt
+
+    old = signal.signal(signal.SIGTERM, _sigterm)
+    code = 0
+    t0 = time.perf_counter()
+    try:
+        print(f"haql-launch: run {name}, ROS_DOMAIN_ID={run.domain_id}, bag {bag}, logs {run.log_dir}", flush=True)
+        run.start_recorder()
+        for alg in algs:
+            for k in range(a.first_session, a.first_session + a.sessions):
+                t = time.perf_counter()
+                run.run_session(alg, k, a.seed, learner, a.particles, a.timeout, a.map, geometry)
+                print(f"haql-launch: {alg} session {k} done in {time.perf_counter() - t:.1f} s", flush=True)
+    except LaunchError as exc:
+        print(f"haql-launch: error: {exc}", file=sys.stderr, flush=True)
+        code = 1
+    except KeyboardInterrupt:
+        interrupted = True
+        code = 130
+    finally:
+        run.close()
+        signal.signal(signal.SIGTERM, old)
+    if interrupted:
+        print(f"haql-launch: interrupted; bag closed: {bag}", file=sys.stderr, flush=True)
+    else:
+        print(f"haql-launch: bag {bag} ({time.perf_counter() - t0:.1f} s)", flush=True)
+    return code
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,261 @@
+"""ROS 2 node ``learner`` (``ros2 run haql_learner learner``): the episodes of Q-learning / HAQL over the graph.
+
+A thin wrapper: :func:`haql_learner.session.run_session` (the same loop as the in-process driver) runs
+against :class:`GraphEnvironment`, which implements reset/step with the simulator's services and waits for
+the ``mcl_pose`` whose stamp equals the stamp the simulator answered (never an older one), plus the
+``ground_truth`` with that stamp (recorded, never used for learning). For HAQL it waits until the heuristic
+node has recorded every published step (``structure/steps``) before calling ``build_heuristic``.
+Every wait spins the node's executor
+with ``spin_once`` and ends the run with a one-line error after ``timeout`` seconds.
+
+Reference page: ``src/haql_learner/README.md`` (parameters, topics, services).
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import sys
+import time
+
+import numpy as np
+import rclpy
+from geometry_msgs.msg import PoseWithCovarianceStamped
+from haql_ros.graph import GraphTimeout, wait_for_publishers, wait_for_subscribers, wait_until
+from haql_ros.node_main import FatalError, UsageError
+from haql_ros.qos import LOSSLESS, RELIABLE
+from haql_ros.service import ServiceCaller, ServiceTimeout
+from nav_msgs.msg import Odometry
+from rcl_interfaces.msg import ParameterDescriptor
+from rclpy.exceptions import ParameterException
+from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
+from rclpy.node import Node
+from std_msgs.msg import UInt64
+from std_srvs.srv import Empty
+
+from haql_msgs.msg import EpisodeSummary, LearningStep
+from haql_msgs.srv import BuildHeuristic, ExecuteAction, ResetRobot
+
+from . import conversions as conv
+from .environment import Observation
+from .learner import LearnerConfig
+from .session import run_session
+from .state import GEOMETRY_PARAMETERS, geometry_from_values
+
+__all__ = ["GraphEnvironment", "LearnerNode", "main"]
+
+_EXTRA = {
+    "seed": (0, "root seed; the session's learner generator is SeedSequence(seed, spawn_key=(session,)).spawn(3)[0]"),
+    "session": (0, "session index (selects the session's seeds, as haql-robot)"),
+    "checkpoint": ("", "Q-table checkpoint (.npz) written after every episode; empty = none"),
+    "resume": (False, "continue the session from `checkpoint` if it exists"),
+    "pose_topic": ("mcl_pose", "localization estimate topic (geometry_msgs/PoseWithCovarianceStamped)"),
+    "truth_topic": ("ground_truth", "ground-truth topic (nav_msgs/Odometry), analysis only"),
+    "relocalize_service": ("reinitialize_global_localization",
+                           "std_srvs/Empty service re-initialising the localization "
+                           "globally before every reset; empty = none"),
+    "use_heuristic_node": (True, "HAQL: ask the heuristic node (build_heuristic) instead of building in-process"),
+    "wait_for_subscribers": (0, "before the first step, wait until learning_step has this many subscribers "
+                             "(the launcher sets 2: recorder and heuristic node)"),
+    "timeout": (30.0, "seconds to wait for a service answer or a matching message before failing"),
+}
+
+
+class GraphEnvironment:
+    """RobotEnvironment over the ROS graph (simulator services + localization topic)."""
+
+    def __init__(self, node: Node, executor, pose_topic: str, truth_topic: str, relocalize: str,
+                 timeout: float):
+        """Create clients and subscriptions on ``node`` (spun by ``executor``)."""
+        self.node, self.executor, self.timeout = node, executor, timeout
+        self._poses: dict[int, tuple] = {}
+        self._truth: dict[int, tuple] = {}
+        self.sub_pose = node.create_subscription(PoseWithCovarianceStamped, pose_topic, self._on_pose, LOSSLESS)
+        self.sub_truth = node.create_subscription(Odometry, truth_topic, self._on_truth, LOSSLESS)
+        self._first_reset = True
+        self.execute = ServiceCaller(node, ExecuteAction, "execute_action", executor, timeout)
+        self.reset_srv = ServiceCaller(node, ResetRobot, "reset", executor, timeout)
+        self.relocalize = ServiceCaller(node, Empty, relocalize, executor, timeout) if relocalize else None
+        self.pose_topic = pose_topic
+        self.last_stamp_ns = 0
+
+    def _on_pose(self, msg):
+        self._poses[conv.stamp_to_ns(msg.header.stamp)] = conv.pose_from_msg(msg)
+
+    def _on_truth(self, msg):
+        self._truth[conv.stamp_to_ns(msg.header.stamp)] = conv.pose_from_msg(msg)
+
+    def wait_ready(self) -> None:
+        """Wait for the simulator services (and the relocalization service)."""
+        try:
+            self.execute.wait_ready()
+            self.reset_srv.wait_ready()
+            if self.relocalize is not None:
+                self.relocalize.wait_ready()
+            wait_for_publishers(self.sub_pose, self.executor, 1, self.timeout)
+            wait_for_publishers(self.sub_truth, self.executor, 1, self.timeout)
+        except (ServiceTimeout, GraphTimeout) as exc:
+            raise FatalError(f"{exc} (are the simulator and mcl nodes running?)") from None
+
+    def _wait_stamp(self, stamp_ns: int, bumped: bool, timeout: float | None = None) -> Observation | None:
+        deadline = time.monotonic() + (self.timeout if timeout is None else timeout)
+        while stamp_ns not in self._poses or stamp_ns not in self._truth:
+            if time.monotonic() > deadline:
+                if timeout is not None:
+                    return None
+                what = self.pose_topic if stamp_ns not in self._poses else "ground_truth"
+                raise FatalError(f"no {what} message with stamp {stamp_ns / 1e9:.3f} s within {self.timeout:g} s")
+            self.executor.spin_once(timeout_sec=0.05)
+        est, tru = self._poses.pop(stamp_ns), self._truth.pop(stamp_ns)
+        for d in (self._poses, self._truth):  # anything older is stale for good
+            for k in [k for k in d if k < stamp_ns]:
+                del d[k]
+        self.last_stamp_ns = stamp_ns
+        return Observation(estimate=est, truth=tru, bumped=bumped, stamp_ns=stamp_ns)
+
+    def _call(self, caller, req):
+        try:
+            res = caller(req)
+        except ServiceTimeout as exc:
+            raise FatalError(str(exc)) from None
+        if hasattr(res, "success") and not res.success:
+            raise FatalError(f"service {caller.client.srv_name} failed: {res.message}")
+        return res
+
+    def reset(self) -> Observation:
+        """Relocalize globally, reset the simulator to a random pose, wait for the estimate of that stamp."""
+        if self.relocalize is not None:
+            self._call(self.relocalize, Empty.Request())
+        res = self._call(self.reset_srv, ResetRobot.Request(random_pose=True))
+        if self._first_reset:
+            # Start-up race: the localization node may not be matched with the simulator's topics yet when
+            # the first reset publishes. Then re-place the robot at the same pose (no new random draw) and
+            # re-initialise again; later resets never need this.
+            self._first_reset = False
+            for _ in range(5):
+                obs = self._wait_stamp(conv.stamp_to_ns(res.stamp), False, timeout=3.0)
+                if obs is not None:
+                    return obs
+                self.node.get_logger().warning("no estimate for the first reset yet; re-sending it at the same pose")
+                if self.relocalize is not None:
+                    self._call(self.relocalize, Empty.Request())
+                res = self._call(self.reset_srv, ResetRobot.Request(random_pose=False, pose=res.pose))
+        return self._wait_stamp(conv.stamp_to_ns(res.stamp), False)
+
+    def step(self, action: int) -> Observation:
+        """execute_action, then wait for the estimate whose stamp equals the answered stamp."""
+        res = self._call(self.execute, ExecuteAction.Request(action=int(action)))
+        return self._wait_stamp(conv.stamp_to_ns(res.stamp), bool(res.bumped))
+
+
+class LearnerNode(Node):
+    """The learner node (see the module docstring); parameters = LearnerConfig fields + :data:`_EXTRA`."""
+
+    def __init__(self):
+        """Declare and validate parameters, create publishers; the run starts in :meth:`run`."""
+        super().__init__("learner")
+        values = {}
+        try:
+            for f in dataclasses.fields(LearnerConfig):
+                doc = f"LearnerConfig.{f.name} (see README)"
+                values[f.name] = self.declare_parameter(f.name, f.default,
+                                                        ParameterDescriptor(description=doc, read_only=True)).value
+            self.config = LearnerConfig(**values)
+            self.p = {k: self.declare_parameter(k, v, ParameterDescriptor(description=d, read_only=True)).value
+                      for k, (v, d) in {**_EXTRA, **GEOMETRY_PARAMETERS}.items()}
+            self.space, self.goal = geometry_from_values(self.p)
+        except (ParameterException, TypeError, ValueError) as exc:
+            raise UsageError(f"parameter: {str(exc).splitlines()[0]}") from None
+        self.pub_step = self.create_publisher(LearningStep, "learning_step", LOSSLESS)
+        self.pub_episode = self.create_publisher(EpisodeSummary, "episode_summary", RELIABLE)
+        self.executor_ = SingleThreadedExecutor(context=self.context)
+        self.executor_.add_node(self)
+        self.env = GraphEnvironment(self, self.executor_, self.p["pose_topic"], self.p["truth_topic"],
+                                    self.p["relocalize_service"], float(self.p["timeout"]))
+        self._published = 0
+        self._recorded = 0
+        self.create_subscription(UInt64, "structure/steps", self._on_recorded, LOSSLESS)
+        self.build = ServiceCaller(self, BuildHeuristic, "build_heuristic", self.executor_, float(self.p["timeout"]))
+
+    def _on_recorded(self, msg):
+        self._recorded = max(self._recorded, int(msg.data))
+
+    def _publish_step(self, r):
+        self.pub_step.publish(conv.step_msg(r))
+        self._published += 1
+
+    def _heuristic_from_node(self, structure):
+        try:
+            self.build.wait_ready()
+            # The heuristic node must have recorded every step published so far (no race with the request).
+            wait_until(lambda: self._recorded >= self._published, self.executor_, float(self.p["timeout"]),
+                       f"the heuristic node to record {self._published} steps (structure/steps)")
+            res = self.build(BuildHeuristic.Request(visit_threshold=float(self.config.visit_threshold)))
+        except (ServiceTimeout, GraphTimeout) as exc:
+            raise FatalError(f"{exc} (is the heuristic node running?)") from None
+        if not res.success:
+            self.get_logger().warning(f"build_heuristic: {res.message}")
+        return conv.heuristic_from_msg(res.heuristic, structure.space)
+
+    def run(self) -> dict:
+        """Run the session; returns a summary."""
+        from .driver import session_seeds
+
+        self.env.wait_ready()
+        n_subs = int(self.p["wait_for_subscribers"])
+        if n_subs > 0:
+            try:
+                wait_for_subscribers(self.pub_step, self.executor_, n_subs, float(self.p["timeout"]))
+                wait_for_subscribers(self.pub_episode, self.executor_, 1, float(self.p["timeout"]))
+            except GraphTimeout as exc:
+                raise FatalError(str(exc)) from None
+        lss, _, _ = session_seeds(int(self.p["seed"]), int(self.p["session"]))
+        ck = self.p["checkpoint"] or None
+        provider = self._heuristic_from_node if self.p["use_heuristic_node"] else None
+
+        def on_episode(r):
+            self.pub_episode.publish(conv.episode_msg(r, self.env.last_stamp_ns))
+            self.get_logger().info(f"{r.algorithm} session {r.session} episode {r.episode}: {r.steps} steps"
+                                   f"{'' if r.reached_goal else ' (step cap)'}")
+
+        res = run_session(self.env, self.config, np.random.default_rng(lss), session=int(self.p["session"]),
+                          space=self.space, goal=self.goal,
+                          on_step=self._publish_step, on_episode=on_episode,
+                          heuristic_provider=provider, checkpoint=ck, resume=bool(self.p["resume"]))
+        # Let reliable subscribers (recorder) drain the last messages before exiting.
+        t_end = time.monotonic() + 0.5
+        while time.monotonic() < t_end:
+            self.executor_.spin_once(timeout_sec=0.05)
+        return {"steps": res.steps.tolist()}
+
+
+def main(args=None) -> int:
+    """Console entry point: run the session, exit 0 when it is complete (1 on a fatal error, 2 usage)."""
+    rclpy.init(args=args)
+    node = None
+    code = 0
+    try:
+        node = LearnerNode()
+        out = node.run()
+        print(f"learner: done, steps per episode {out['steps']}", flush=True)
+    except (KeyboardInterrupt, ExternalShutdownException):
+        code = 0
+    except UsageError as exc:
+        print(f"learner: error: {exc}", file=sys.stderr, flush=True)
+        code = 2
+    except FatalError as exc:
+        print(f"learner: error: {exc}", file=sys.stderr, flush=True)
+        code = 1
+    finally:
+        if node is not None:
+            node.destroy_node()
+        rclpy.try_shutdown()
+    return code
+
+
+def entry() -> None:
+    """``console_scripts`` wrapper."""
+    sys.exit(main())
+
+
+if __name__ == "__main__":
+    entry()

@@ -1,0 +1,69 @@
+"""``haql-main``: the README's main job -- a short full-graph run, recorded and analysed.
+
+Launches the node graph (``haql-launch``) for one HAQL and one Q-learning session with a step cap, records
+``bags/<run>.mcap``, runs ``haql-analyze`` on the bag, and prints where the report and figures are.
+To finish in a few minutes on a 2-core machine it uses, by default, the shipped 5 m x 5 m demo room
+(``maps/demo_room.yaml``: 10 x 10 cells, one interior wall, a pillar; goal 4.25 <= x, y <= 4.75 m) where
+Q-learning episodes take hundreds instead of thousands of steps; ``--arena paper`` runs the paper's 10 m arena
+(then a step cap of a few thousand steps and much longer runs are needed for the heuristic to reach the goal).
+"""
+
+from __future__ import annotations
+
+import argparse
+import sys
+import time
+from pathlib import Path
+
+__all__ = ["DEMO_GEOMETRY", "DEMO_MAP", "main"]
+
+DEMO_MAP = Path(__file__).resolve().parent / "maps" / "demo_room.yaml"
+"""The shipped 5 m x 5 m demo room (map_server yaml + pgm)."""
+
+DEMO_GEOMETRY = {"cells_x": 10, "cells_y": 10, "goal_x_min": 4.25, "goal_x_max": 4.75, "goal_y_min": 4.25,
+                 "goal_y_max": 4.75}
+"""State grid and goal region of the demo room (0.5 m cells, 16 sectors as in the paper)."""
+
+
+def main(argv=None) -> int:
+    """Console entry point ``haql-main``."""
+    p = argparse.ArgumentParser(prog="haql-main", description=__doc__.splitlines()[0])
+    p.add_argument("--episodes", type=int, default=6, help="episodes per session (6: the heuristic acts in 5-6)")
+    p.add_argument("--max-steps", type=int, default=1000, help="step cap per episode")
+    p.add_argument("--particles", type=int, default=10000)
+    p.add_argument("--seed", type=int, default=0)
+    p.add_argument("--run-name", default="", help="default main_<UTC time>")
+    p.add_argument("--bags", default="bags", help="bag directory")
+    p.add_argument("--arena", choices=("demo", "paper"), default="demo",
+                   help="demo: 5 m demo room (default, minutes); paper: haql_sim's 10 m arena of Sec. 6.3")
+    a = p.parse_args(argv)
+    from .analysis import analyze_path
+    from .launcher import main as launch
+
+    name = a.run_name or time.strftime("main_%Y%m%d_%H%M%S", time.gmtime())
+    bag = Path(a.bags) / f"{name}.mcap"
+    extra = []
+    if a.arena == "demo":
+        extra = ["--map", str(DEMO_MAP)]
+        for k, v in DEMO_GEOMETRY.items():
+            extra += ["--geometry", f"{k}={v}"]
+    code = launch(["--algorithms", "haql,q", "--sessions", "1", "--episodes", str(a.episodes),
+                   "--max-steps", str(a.max_steps), "--particles", str(a.particles), "--seed", str(a.seed),
+                   "--bag", str(bag), "--run-name", name, *extra])
+    if code != 0:
+        print(f"haql-main: the graph run failed (exit {code}); partial bag: {bag}", file=sys.stderr)
+        return code
+    try:
+        report = analyze_path(bag, Path("results") / name)
+    except ValueError as exc:
+        print(f"haql-main: error: {exc}", file=sys.stderr)
+        return 2
+    print(f"haql-main: bag      {bag}")
+    print(f"haql-main: report   {report}")
+    print(f"haql-main: figures  {report.parent}/fig21_visits_sketch.png, fig22_heuristic.png, "
+          "fig23_learning_curve.png, fig24_paths.png")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,114 @@
+"""The simulated robot: ``haql_sim`` simulator core + ``haql_localization`` MCL core, in lockstep.
+
+This is the in-process counterpart of the node graph (ARCHITECTURE.md, "One action, in lockstep"):
+
+1. ``Simulator.execute(action)`` runs the macro-action and senses (sonar + odometry + ground truth, one stamp);
+2. ``MonteCarloLocalization.update(odom_pose, ranges)`` updates on that odometry/sonar pair;
+3. the learner receives the estimate with that stamp.
+
+On every reset the simulator samples a random collision-free pose (Sec. 6.3: "The robot starts each
+training episode from a random pose") and localization is re-initialised globally, as a real robot that
+was carried to a new place would need; the first estimate comes from the reset's sonar reading.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+from .environment import Observation
+
+__all__ = ["SimulatedRobot", "SimulatedRobotConfig"]
+
+
+@dataclass(frozen=True)
+class SimulatedRobotConfig:
+    """Simulator and localization parameters of the simulated robot.
+
+    Attributes:
+        sim_seed: seed of the simulator's random streams.
+        mcl_seed: seed of the particle filter.
+        particles: MCL particle count (10,000 in Sec. 6.3).
+        map_yaml: map_server yaml of the arena; empty = the simulator's default arena.
+        sim_overrides: extra ``haql_sim.core.SimConfig`` fields (name -> value).
+        mcl_overrides: extra ``haql_localization.core.MclConfig`` fields (name -> value).
+        localization: ``"mcl"`` (the particle filter) or ``"truth"`` (estimate = true pose; the graph tests'
+            stand-in for the mcl node).
+    """
+
+    sim_seed: int = 0
+    mcl_seed: int = 0
+    particles: int = 10000
+    map_yaml: str = ""
+    sim_overrides: tuple = ()
+    mcl_overrides: tuple = ()
+    localization: str = "mcl"
+
+
+def _fields(cls) -> set[str]:
+    import dataclasses
+
+    return {f.name for f in dataclasses.fields(cls)}
+
+
+class SimulatedRobot:
+    """:class:`~haql_learner.environment.RobotEnvironment` backed by the simulator and MCL cores."""
+
+    def __init__(self, config: SimulatedRobotConfig):
+        """Create the simulator and the particle filter (imports are local: the cores are optional)."""
+        from haql_localization.core import (
+            MclConfig,
+            MonteCarloLocalization,
+            SonarGeometry,
+        )
+        from haql_sim.core import SimConfig, Simulator
+
+        if config.localization not in ("mcl", "truth"):
+            raise ValueError(f"localization must be 'mcl' or 'truth', got {config.localization!r}")
+        self.perfect = config.localization == "truth"
+        sim_kw = dict(config.sim_overrides)
+        sim_kw.update(seed=int(config.sim_seed))
+        if config.map_yaml:
+            sim_kw["map_yaml"] = config.map_yaml
+        self.sim = Simulator(SimConfig(**sim_kw))
+        s = self.sim
+        s.reset()  # as the simulator node does at start-up, so both drivers draw the same reset poses
+        geometry = SonarGeometry(s.sonar_mounts, s.sonar_cone_width, s.sonar_min_range, s.sonar_max_range)
+        mcl_kw = dict(config.mcl_overrides)
+        names = _fields(MclConfig)
+        for key, value in (("seed", int(config.mcl_seed)), ("particles", int(config.particles)),
+                           ("n_particles", int(config.particles)), ("max_particles", int(config.particles))):
+            if key in names and key not in mcl_kw:
+                mcl_kw[key] = value
+        self.mcl = None if self.perfect else MonteCarloLocalization(s.map, geometry, MclConfig(**mcl_kw))
+        self.last_estimate = None
+
+    def _observe(self, r, reset: bool) -> Observation:
+        t = r.true_pose
+        if self.perfect:
+            truth = (float(t.x), float(t.y), float(t.theta))
+            return Observation(estimate=truth, truth=truth, bumped=bool(r.bumped), stamp_ns=int(r.time_ns))
+        odom = r.odom_pose
+        if reset:
+            self.mcl.global_localization()
+            # The simulator's odometry restarts at the new pose on a reset: the jump from the previous
+            # episode's odometry is not a motion. MclConfig has no API for this yet (requested from the
+            # localization package); forget the last odometry so the first update applies no motion.
+            if getattr(self.mcl, "_last_odom", None) is not None:
+                self.mcl._last_odom = None
+        est = self.mcl.update((odom.x, odom.y, odom.theta), r.ranges)
+        self.last_estimate = est
+        return Observation(estimate=(float(est.x), float(est.y), float(est.theta)),
+                           truth=(float(t.x), float(t.y), float(t.theta)), bumped=bool(r.bumped),
+                           stamp_ns=int(r.time_ns), converged=bool(getattr(est, "converged", True)))
+
+    def reset(self) -> Observation:
+        """Random pose, global re-initialisation of MCL, first estimate."""
+        return self._observe(self.sim.reset(), reset=True)
+
+    def step(self, action: int) -> Observation:
+        """Execute the macro-action, update MCL on its odometry/sonar pair."""
+        return self._observe(self.sim.execute(int(action)), reset=False)
+
+    def close(self) -> None:
+        """Release the simulator (pybullet client)."""
+        self.sim.close()

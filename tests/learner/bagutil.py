@@ -1,0 +1,56 @@
+"""Write small ROS 2 profile MCAP bags of learner messages for analysis tests (independent of the recorder)."""
+
+from pathlib import Path
+
+from mcap_ros2.writer import Writer
+
+_SEP = "=" * 80 + "\n"
+_DEPS = {
+    "std_msgs/Header": "builtin_interfaces/Time stamp\nstring frame_id\n",
+    "builtin_interfaces/Time": "int32 sec\nuint32 nanosec\n",
+    "geometry_msgs/Pose2D": "float64 x\nfloat64 y\nfloat64 theta\n",
+}
+_MSG_DIR = Path(__file__).resolve().parents[2] / "src" / "haql_msgs" / "msg"
+
+
+def full_text(name: str, deps=("std_msgs/Header", "builtin_interfaces/Time")) -> str:
+    text = (_MSG_DIR / f"{name}.msg").read_text()
+    for d in deps:
+        text += "\n" + _SEP + f"MSG: {d}\n" + _DEPS[d]
+    return text
+
+
+def header(t_ns: int) -> dict:
+    return {"stamp": {"sec": t_ns // 10**9, "nanosec": t_ns % 10**9}, "frame_id": "map"}
+
+
+def write_bag(path: Path, episodes, heuristic=None):
+    """episodes: list of (algorithm, session, episode, [(est(x,y,th), truth(x,y,th)), ...], reached)."""
+    with open(path, "wb") as f:
+        w = Writer(f)
+        step_schema = w.register_msgdef("haql_msgs/msg/LearningStep",
+                                        full_text("LearningStep", ("std_msgs/Header", "builtin_interfaces/Time",
+                                                                   "geometry_msgs/Pose2D")))
+        sum_schema = w.register_msgdef("haql_msgs/msg/EpisodeSummary", full_text("EpisodeSummary"))
+        h_schema = w.register_msgdef("haql_msgs/msg/Heuristic", full_text("Heuristic"))
+        t = 1
+        for alg, ses, ep, poses, reached in episodes:
+            for i, (est, tru) in enumerate(poses, 1):
+                t += 10**8
+                w.write_message("/learning_step", step_schema, {
+                    "header": header(t), "algorithm": alg, "session": ses, "episode": ep, "step": i, "state": 0,
+                    "action": 0, "next_state": 0, "reward": -10.0, "heuristic_active": False,
+                    "heuristic_action": False, "exploratory": False, "bumped": False,
+                    "estimate": dict(zip(["x", "y", "theta"], est)),
+                    "ground_truth": dict(zip(["x", "y", "theta"], tru))}, log_time=t, publish_time=t)
+            t += 10**8
+            w.write_message("/episode_summary", sum_schema, {
+                "header": header(t), "algorithm": alg, "session": ses, "episode": ep, "steps": len(poses),
+                "total_reward": -10.0 * len(poses), "reached_goal": reached, "truncated": not reached,
+                "heuristic_active": False, "ground_truth_in_goal": reached, "wall_seconds": 0.1},
+                log_time=t, publish_time=t)
+            if heuristic is not None and alg == "haql" and ep == 4:
+                t += 1
+                w.write_message("/heuristic", h_schema, {"header": header(t), **heuristic}, log_time=t,
+                                publish_time=t)
+        w.finish()

@@ -1,0 +1,124 @@
+"""Analysis tests: pure metrics, result files, bag reading, CLI errors (no ROS needed)."""
+
+import subprocess
+import sys
+
+import numpy as np
+import pytest
+from bagutil import write_bag
+from haql_learner.analysis import analyze_path
+from haql_learner.analysis import main as analyze_main
+from haql_learner.bag import load_bag
+from haql_learner.driver import main as robot_main
+from haql_learner.metrics import episode_lengths_from_steps, steps_matrix, table_iii
+from haql_learner.results import load_results
+from scipy import stats
+
+
+def test_steps_matrix_drops_incomplete_sessions():
+    rows = [{"algorithm": "q", "session": s, "episode": e, "steps": 10 * s + e}
+            for s in range(3) for e in range(1, 4) if not (s == 1 and e == 3)]
+    ids, m = steps_matrix(rows, "q")
+    assert ids == [0, 2] and m.tolist() == [[1, 2, 3], [21, 22, 23]]
+    assert steps_matrix(rows, "haql")[1].size == 0
+
+
+def test_table_iii_matches_scipy_student_t():
+    rng = np.random.default_rng(0)
+    q = rng.integers(1000, 20000, size=(30, 10)).astype(float)
+    h = rng.integers(20, 200, size=(30, 10)).astype(float)
+    rows = table_iii(q, h)
+    assert [r.episode for r in rows] == [5, 6, 7, 8, 9]
+    ref = stats.ttest_ind(q[:, 4], h[:, 4], equal_var=True)
+    assert rows[0].abs_t == pytest.approx(abs(ref.statistic)) and rows[0].p_value == pytest.approx(ref.pvalue)
+    assert rows[0].q_std == pytest.approx(q[:, 4].std(ddof=1)) and rows[0].haql_mean == pytest.approx(h[:, 4].mean())
+
+
+def test_episode_lengths_from_steps():
+    steps = [("q", 0, 1, i) for i in range(1, 8)] + [("q", 0, 2, i) for i in range(1, 4)]
+    assert episode_lengths_from_steps(steps) == [
+        {"algorithm": "q", "session": 0, "episode": 1, "steps": 7},
+        {"algorithm": "q", "session": 0, "episode": 2, "steps": 3}]
+
+
+def test_driver_results_and_report(tmp_path, capsys):
+    out = tmp_path / "res"
+    args = ["reproduce", "--env", "ideal", "--sessions", "3", "--episodes", "6", "--max-steps", "20000",
+            "--workers", "1", "--out", str(out)]
+    assert robot_main(args) == 0
+    data = load_results(out)
+    ids, q = steps_matrix(data.episodes, "q")
+    _, h = steps_matrix(data.episodes, "haql")
+    assert ids == [0, 1, 2] and q.shape == (3, 6)
+    np.testing.assert_array_equal(q[:, :4], h[:, :4])       # paired sessions
+    assert h[:, 4:].mean() < q[:, 4:].mean()
+    assert ("haql", 0) in data.heuristics and ("q", 0, 5) in data.paths
+    report = (out / "report" / "report.md").read_text()
+    assert "| 5 |" in report and "7,902" in report
+    for f in ("fig21_visits_sketch.png", "fig22_heuristic.png", "fig23_learning_curve.png", "fig24_paths.png"):
+        assert (out / "report" / f).stat().st_size > 1000
+    # resumable: a second run finds every session done and changes nothing
+    before = (out / "sessions" / "q_000.json").read_text()
+    assert robot_main(args + ["--no-analysis"]) == 0
+    assert "6 of 6 sessions already done" in capsys.readouterr().out
+    assert (out / "sessions" / "q_000.json").read_text() == before
+    # other settings into the same directory are refused
+    assert robot_main(args[:-2] + ["--out", str(out), "--eta", "1"]) == 2
+
+
+def _episodes():
+    eps = []
+    for alg, n in (("q", 40), ("haql", 6)):
+        for s in range(2):
+            for e in range(1, 6):
+                k = n + s + e
+                poses = [((0.1 * i, 0.1 * i, 0.0), (0.1 * i + 0.01, 0.1 * i, 0.0)) for i in range(k)]
+                eps.append((alg, s, e, poses, True))
+    return eps
+
+
+def _heuristic():
+    d = np.full(400, np.nan, dtype=np.float32)
+    d[:20] = 0.0
+    return {"rows": 20, "cols": 20, "cell_size": 0.5, "origin_x": 0.0, "origin_y": 0.0,
+            "direction": d.tolist(), "iteration": [1] * 20 + [-1] * 380, "sketch": bytes([1] * 20 + [0] * 380),
+            "eta": 5.0, "goal_cells": [378, 379, 398, 399]}
+
+
+def test_bag_roundtrip_and_report(tmp_path):
+    bag = tmp_path / "run.mcap"
+    write_bag(bag, _episodes(), heuristic=_heuristic())
+    data = load_bag(bag)
+    _, q = steps_matrix(data.episodes, "q")
+    _, h = steps_matrix(data.episodes, "haql")
+    assert q.tolist() == [[41, 42, 43, 44, 45], [42, 43, 44, 45, 46]] and h[0, 0] == 7
+    p = data.paths[("q", 0, 5)]
+    assert p.shape == (45, 6) and p[3, 0] == pytest.approx(0.3) and p[3, 3] == pytest.approx(0.31)
+    direction, iteration, sketch = data.heuristics[("haql", 1)]
+    assert sketch.sum() == 20 and np.isfinite(direction).sum() == 20
+    report = analyze_path(bag, tmp_path / "rep")
+    assert "| 5 |" in report.read_text() and (tmp_path / "rep" / "fig24_paths.png").exists()
+
+
+def test_truncated_foreign_and_missing_inputs_exit_2(tmp_path, capsys):
+    bag = tmp_path / "run.mcap"
+    write_bag(bag, _episodes())
+    raw = bag.read_bytes()
+    cut = tmp_path / "cut.mcap"
+    cut.write_bytes(raw[: len(raw) // 2])
+    other = tmp_path / "text.mcap"
+    other.write_text("hello")
+    from mcap_ros2.writer import Writer
+    foreign = tmp_path / "foreign.mcap"
+    with open(foreign, "wb") as f:
+        w = Writer(f)
+        sch = w.register_msgdef("std_msgs/msg/String", "string data\n")
+        w.write_message("/chatter", sch, {"data": "hi"}, log_time=1, publish_time=1)
+        w.finish()
+    r = subprocess.run([sys.executable, "-m", "haql_learner.analysis", str(cut)], capture_output=True, text=True)
+    assert r.returncode == 2 and "truncated" in r.stderr and len(r.stderr.strip().splitlines()) == 1
+    for path, word in ((other, "not an MCAP"), (foreign, "no haql_msgs"), (tmp_path / "missing.mcap", "no such file")):
+        assert analyze_main([str(path)]) == 2
+        err = capsys.readouterr().err
+        assert word in err and len(err.strip().splitlines()) == 1, err
+    assert analyze_main([str(bag), "--out", str(tmp_path / "ok")]) == 0

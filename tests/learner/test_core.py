@@ -1,0 +1,201 @@
+"""ROS-free tests of the robot learner core (state, structure, heuristic, learner, session)."""
+
+import math
+import subprocess
+import sys
+
+import numpy as np
+import pytest
+from haql_learner.environment import IdealizedRobot
+from haql_learner.heuristic import (
+    NO_ACTION,
+    RobotAction,
+    RobotHeuristic,
+    build_robot_heuristic,
+)
+from haql_learner.learner import (
+    LearnerConfig,
+    TabularLearner,
+    heuristic_values,
+    q_update,
+    select_action,
+)
+from haql_learner.session import run_session
+from haql_learner.state import GoalRegion, StateSpace, StateSpaceConfig
+from haql_learner.structure import StructureFromExploration
+
+
+def test_sectors_centred_on_cardinal_directions():
+    sp = StateSpace()
+    w = 2 * math.pi / 16
+    assert sp.sector(0.0) == 0 and sp.sector(math.pi / 2) == 4 and sp.sector(math.pi) == 8
+    assert sp.sector(-math.pi / 2) == 12
+    assert sp.sector(w / 2 - 1e-9) == 0 and sp.sector(w / 2 + 1e-9) == 1
+    assert sp.sector(-w / 2 + 1e-9) == 0 and sp.sector(-w / 2 - 1e-9) == 15
+    assert sp.sector_centre(4) == pytest.approx(math.pi / 2)
+    sp0 = StateSpace(StateSpaceConfig(sector_offset=0.0))
+    assert sp0.sector(1e-9) == 0 and sp0.sector(-1e-9) == 15
+
+
+def test_state_index_roundtrip_and_clamping():
+    sp = StateSpace()
+    assert sp.n_states == 6400
+    s = sp.state(9.6, 0.3, math.pi / 2)
+    cell, k = sp.decode(s)
+    assert cell == 0 * 20 + 19 and k == 4
+    assert sp.cell_xy(-0.1, 10.2) == (0, 19)
+    assert sp.cell_centre(cell) == pytest.approx((9.75, 0.25))
+
+
+def test_goal_region_meets_four_cells_and_is_closed():
+    sp = StateSpace()
+    g = GoalRegion()
+    assert sorted(g.cells(sp)) == sorted([18 * 20 + 18, 18 * 20 + 19, 19 * 20 + 18, 19 * 20 + 19])
+    assert g.contains(9.25, 9.75) and g.contains(9.5, 9.5)
+    assert not g.contains(9.24, 9.5) and not g.contains(9.5, 9.76)
+
+
+def test_structure_records_moves_and_failures():
+    st = StructureFromExploration(StateSpace())
+    st.start_episode(0.25, 0.25)
+    st.observe(0.75, 0.25, 0.0, 1, False)      # east move
+    st.observe(0.80, 0.30, 0.0, 1, True)       # bumped going east, same cell
+    st.observe(0.80, 0.30, 0.0, 0, False)      # turn: no record
+    assert st.visits[0, 0] == 1 and st.visits[0, 1] == 3
+    assert st.moves[0, 0, 0] == 1 and st.moves.sum() == 1
+    assert st.failures[0, 1, 0] == 1 and st.failures.sum() == 1
+    p = st.passable(1)
+    assert p[0, 0, 0] and p[0, 1, 2] and p.sum() == 2   # symmetric, one edge
+
+
+def _heuristic_with_direction(direction_deg):
+    sp = StateSpace(StateSpaceConfig(cells_x=2, cells_y=1))
+    d = np.array([[math.radians(direction_deg), np.nan]])
+    return RobotHeuristic(space=sp, direction=d, iteration=np.array([[1, -1]]),
+                          sketch=np.ones((1, 2), bool), goal_cells=[1])
+
+
+def test_heuristic_rule_turns_towards_direction_then_ahead():
+    h = _heuristic_with_direction(0.0)       # cell 0 points east
+    assert h.action(0 * 16 + 0) == RobotAction.AHEAD
+    assert h.action(0 * 16 + 2) == RobotAction.TURN_RIGHT   # heading 45 deg -> turn clockwise
+    assert h.action(0 * 16 + 14) == RobotAction.TURN_LEFT   # heading -45 deg -> anticlockwise
+    assert h.action(1 * 16 + 0) == NO_ACTION                # undefined cell
+    hn = _heuristic_with_direction(90.0)
+    assert hn.action(4) == RobotAction.AHEAD and hn.action(0) == RobotAction.TURN_LEFT
+    assert set(np.unique(h.policy[:16])) <= {0, 2, 3}       # BACK is never the heuristic
+
+
+def _explore(walls, episodes=3, steps=4000, seed=0):
+    rng = np.random.default_rng(seed)
+    env = IdealizedRobot(rng, walls=walls)
+    sp = StateSpace()
+    st = StructureFromExploration(sp)
+    for _ in range(episodes):
+        o = env.reset()
+        st.start_episode(*o.estimate[:2])
+        for _ in range(steps):
+            a = int(rng.integers(4))
+            th = o.estimate[2]
+            o = env.step(a)
+            st.observe(o.estimate[0], o.estimate[1], th, 1 if a == 0 else -1 if a == 1 else 0, o.bumped)
+    return sp, st
+
+
+def test_heuristic_does_not_cross_a_thin_wall():
+    wall = (0.0, 4.95, 8.0, 5.05)                # thin wall on the y = 5 cell border, gap at x > 8
+    sp, st = _explore([wall], episodes=8, steps=8000)
+    both = (st.visits[9, :15] > 0) & (st.visits[10, :15] > 0)
+    assert both.sum() >= 8                       # both sides of the wall visited in most columns
+    h = build_robot_heuristic(st, GoalRegion(), visit_threshold=1)
+    assert h.defined_cells > 300
+    below = h.direction[9, :15][both]            # cells just below the wall, far from the gap
+    assert np.all(np.isfinite(below))
+    assert not np.any(np.isclose(below, math.pi / 2))    # never "north" into the wall
+    assert np.all(h.iteration[9, :15][both] > h.iteration[10, :15][both])  # the way round is longer
+    for g in GoalRegion().cells(sp):
+        assert h.iteration.flat[g] == 0
+
+
+def test_heuristic_empty_when_goal_not_reached():
+    sp = StateSpace()
+    st = StructureFromExploration(sp)
+    st.start_episode(0.25, 0.25)
+    st.observe(0.75, 0.25, 0.0, 1, False)
+    h = build_robot_heuristic(st, GoalRegion(), visit_threshold=1)
+    assert h.defined_cells == 4              # only the goal cells themselves
+
+
+def test_q_update_and_eq12_margin():
+    q = np.zeros((2, 4))
+    td = q_update(q, 0, 1, -10.0, 1, False, 0.1, 0.99)
+    assert td == -10.0 and q[0, 1] == pytest.approx(-1.0)
+    q[1] = [5.0, 1.0, 0.0, 0.0]
+    q_update(q, 0, 2, -10.0, 1, False, 0.1, 0.99)
+    assert q[0, 2] == pytest.approx(0.1 * (-10 + 0.99 * 5))
+    q_update(q, 0, 3, 1000.0, 1, True, 0.1, 0.99)
+    assert q[0, 3] == pytest.approx(100.0)
+    h = heuristic_values(np.array([[1.0, 1.1, 1.2, 0.9]]), np.array([0]), 0.01)
+    assert h[0] == pytest.approx([0.21, 0, 0, 0])   # Fig. 1 example
+
+
+def test_select_action_follows_heuristic_when_greedy():
+    rng = np.random.default_rng(0)
+    q = np.array([0.0, 3.0, 1.0, 2.0])
+    h = heuristic_values(q[None], np.array([2]), 5.0)[0]
+    assert all(select_action(q, h, 0.0, rng) == (2, False) for _ in range(20))
+    assert all(select_action(q, None, 0.0, rng)[0] == 1 for _ in range(20))
+    picks = {select_action(q, None, 1.0, rng) for _ in range(200)}
+    assert {a for a, _ in picks} == {0, 1, 2, 3} and all(e for _, e in picks)
+
+
+def test_config_validation():
+    with pytest.raises(ValueError, match="algorithm"):
+        LearnerConfig(algorithm="sarsa")
+    with pytest.raises(ValueError, match="unknown learner parameter"):
+        LearnerConfig.from_dict({"alhpa": 0.1})
+
+
+def _session(alg, seed, episodes=10, walls=(), **kw):
+    ss = np.random.SeedSequence(seed).spawn(2)
+    env = IdealizedRobot(np.random.default_rng(ss[0]), walls=walls)
+    cfg = LearnerConfig(algorithm=alg, episodes=episodes, max_steps=30000, **kw)
+    return run_session(env, cfg, np.random.default_rng(ss[1]))
+
+
+def test_haql_accelerates_in_the_idealized_box():
+    haql = np.array([_session("haql", s).steps for s in range(3)])
+    q = np.array([_session("q", s).steps for s in range(3)])
+    np.testing.assert_array_equal(haql[:, :4], q[:, :4])   # same seeds, same first episodes
+    assert haql[:, 4:].mean() < 300 and q[:, 4:].mean() > 1000
+
+
+def test_session_deterministic_per_seed():
+    a = _session("haql", 7, episodes=5)
+    b = _session("haql", 7, episodes=5)
+    c = _session("haql", 8, episodes=5)
+    np.testing.assert_array_equal(a.steps, b.steps)
+    np.testing.assert_array_equal(a.learner.q, b.learner.q)
+    assert not np.array_equal(a.steps, c.steps)
+
+
+def test_checkpoint_resume_continues_the_session(tmp_path):
+    ck = tmp_path / "q.npz"
+    ss = np.random.SeedSequence(3).spawn(2)
+    env = IdealizedRobot(np.random.default_rng(ss[0]))
+    r1 = run_session(env, LearnerConfig(algorithm="haql", episodes=4, max_steps=30000),
+                     np.random.default_rng(ss[1]), checkpoint=ck)
+    lr, extra, arrays = TabularLearner.load(ck)
+    np.testing.assert_array_equal(lr.q, r1.learner.q)
+    assert lr.h is not None and len(extra["episodes"]) == 4 and arrays["visits"].sum() == r1.visits.sum()
+    r2 = run_session(env, LearnerConfig(algorithm="haql", episodes=6, max_steps=30000),
+                     np.random.default_rng(99), checkpoint=ck, resume=True)
+    assert len(r2.episodes) == 6 and r2.steps[:4].tolist() == r1.steps.tolist()
+    assert r2.episodes[4].heuristic_active and r2.visits.sum() > r1.visits.sum()
+
+
+def test_cores_import_without_rclpy():
+    code = ("import sys; sys.modules['rclpy'] = None\n"
+            "import haql_learner.session, haql_learner.heuristic, haql_learner.structure, haql_learner.learner\n"
+            "import haql_learner.metrics\n")
+    subprocess.run([sys.executable, "-c", code], check=True)

@@ -1,0 +1,149 @@
+"""Node graph tests: the launcher runs simulator, localization stand-in, heuristic, learner and recorder as
+separate processes on a small map; the bag decodes with mcap's reader and matches the in-process driver."""
+
+import os
+import signal
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+pytest.importorskip("rclpy")
+pytest.importorskip("haql_msgs")
+
+from smallmap import GEOMETRY, write_small_map
+
+from haql_learner.bag import load_bag
+from haql_learner.driver import session_seeds
+from haql_learner.learner import LearnerConfig
+from haql_learner.metrics import steps_matrix
+from haql_learner.session import run_session
+from haql_learner.simulated import SimulatedRobot, SimulatedRobotConfig
+from haql_learner.state import geometry_from_values
+
+pytestmark = pytest.mark.timeout(240)
+
+HELPER = Path(__file__).resolve().parent / "helpers" / "truth_localization.py"
+SEED, EPISODES, CAP = 3, 5, 400
+
+
+def _launch_cmd(tmp_path, bag, algorithms="haql,q", cap=CAP, episodes=EPISODES):
+    y = write_small_map(tmp_path / "map")
+    cmd = [sys.executable, "-m", "haql_learner.launcher", "--algorithms", algorithms, "--sessions", "1",
+           "--episodes", str(episodes), "--max-steps", str(cap), "--seed", str(SEED), "--map", str(y),
+           "--executable", f"mcl={HELPER}", "--bag", str(bag), "--timeout", "30",
+           "--param", "visit_threshold=1.0"]
+    for k, v in GEOMETRY.items():
+        cmd += ["--geometry", f"{k}={v}"]
+    return cmd, y
+
+
+def _in_process(alg, map_yaml):
+    lss, sim_seed, mcl_seed = session_seeds(SEED, 0)
+    env = SimulatedRobot(SimulatedRobotConfig(sim_seed=sim_seed, mcl_seed=mcl_seed, map_yaml=str(map_yaml),
+                                              localization="truth"))
+    space, goal = geometry_from_values(GEOMETRY)
+    cfg = LearnerConfig(algorithm=alg, episodes=EPISODES, max_steps=CAP, visit_threshold=1.0)
+    try:
+        return run_session(env, cfg, np.random.default_rng(lss), space=space, goal=goal).steps
+    finally:
+        env.close()
+
+
+def test_graph_run_records_bag_and_matches_in_process_driver(tmp_path):
+    bag = tmp_path / "bags" / "run.mcap"
+    cmd, y = _launch_cmd(tmp_path, bag)
+    r = subprocess.run(cmd, capture_output=True, text=True, timeout=220)
+    assert r.returncode == 0, r.stdout + r.stderr
+    data = load_bag(bag)                       # mcap reader + ros2 decoder from the bag's own schemas
+    for alg in ("haql", "q"):
+        ids, m = steps_matrix(data.episodes, alg)
+        assert ids == [0] and m.shape == (1, EPISODES)
+        np.testing.assert_array_equal(m[0], _in_process(alg, y))   # same seed, same episode lengths
+    goals = [e for e in data.episodes if e["reached_goal"]]
+    assert len(goals) >= 6 and all(e["steps"] < CAP and e["ground_truth_in_goal"] for e in goals)
+    assert ("haql", 0) in data.heuristics and ("q", 0, 5) in data.paths
+    est_truth = data.paths[("q", 0, 5)]
+    np.testing.assert_allclose(est_truth[:, :2], est_truth[:, 3:5])  # the stand-in localizes perfectly
+
+
+def _children(pid):
+    out = []
+    for task in Path(f"/proc/{pid}/task").iterdir():
+        try:
+            out += [int(c) for c in (task / "children").read_text().split()]
+        except OSError:
+            pass
+    return out
+
+
+def test_killed_node_stops_the_run_with_a_readable_bag(tmp_path):
+    bag = tmp_path / "bags" / "kill.mcap"
+    cmd, _ = _launch_cmd(tmp_path, bag, algorithms="q", cap=100000, episodes=3)
+    proc = subprocess.Popen(cmd, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    try:
+        logs = bag.parent / "kill_logs"
+        deadline = time.monotonic() + 120
+        victim = None
+        while time.monotonic() < deadline and victim is None:
+            time.sleep(0.5)
+            lrn = logs / "learner_q_0.log"
+            if lrn.exists() and bag.exists() and bag.stat().st_size > 20000:
+                for c in _children(proc.pid):
+                    if "simulator" in Path(f"/proc/{c}/cmdline").read_bytes().decode(errors="replace"):
+                        victim = c
+        assert victim is not None, "simulator never ran"
+        os.kill(victim, signal.SIGKILL)
+        out, err = proc.communicate(timeout=90)
+    finally:
+        if proc.poll() is None:
+            proc.kill()
+            proc.wait()
+    assert proc.returncode == 1, out + err
+    lines = [s for s in err.strip().splitlines() if s.startswith("haql-launch: error")]
+    assert len(lines) == 1 and ("simulator" in lines[0] or "learner" in lines[0]), err
+    from mcap.reader import make_reader
+
+    with open(bag, "rb") as f:
+        summary = make_reader(f).get_summary()      # complete file: summary written at close
+    assert summary is not None and summary.statistics.message_count > 0
+
+
+def test_learner_node_resumes_from_its_checkpoint(ros, tmp_path):
+    from haql_ros.qos import RELIABLE
+
+    from haql_msgs.msg import EpisodeSummary, LearningStep
+
+    y = write_small_map(tmp_path / "map")
+    geo = [f"{k}:={v}" for k, v in GEOMETRY.items()]
+    ros.run("haql_sim", "simulator", "--ros-args", "-p", f"map_yaml:={y}", "-p", "seed:=5")
+    ros.start([sys.executable, str(HELPER)], name="truth_localization")
+    summaries = ros.collect(EpisodeSummary, "episode_summary", RELIABLE)
+    ros.collect(LearningStep, "learning_step", RELIABLE)
+    ck = tmp_path / "q.npz"
+
+    def learner(*extra):
+        args = ["--ros-args", "-p", "algorithm:=q", "-p", "episodes:=5", "-p", "max_steps:=400",
+                "-p", f"checkpoint:={ck}", "-p", "use_heuristic_node:=false", "-p", "wait_for_subscribers:=1"]
+        for g in geo:
+            args += ["-p", g]
+        return ros.run("haql_learner", "learner", *args, *extra, name="learner")
+
+    first = learner()
+    ros.wait_until(lambda: len(summaries) >= 1 and ck.exists(), "the first episode and its checkpoint", 60)
+    first.proc.send_signal(signal.SIGKILL)
+    first.wait(10)
+    from haql_learner.learner import TabularLearner
+
+    saved = len(TabularLearner.load(ck)[1]["episodes"])
+    assert saved >= 1 and saved >= len(summaries)  # every reported episode was checkpointed first
+    second = learner("-p", "resume:=true")
+    ros.wait_until(lambda: {m.episode for m in summaries} >= {1, 2, 3, 4, 5}, "episodes up to 5", 120, watch=[])
+    assert second.wait(30) == 0
+    episodes = [m.episode for m in summaries]
+    assert len(episodes) == len(set(episodes))     # nothing run twice
+    assert set(range(saved + 1, 6)) <= set(episodes)   # continued after the checkpoint to the end
+    assert "done, steps per episode" in second.log()
