@@ -16,6 +16,7 @@ rosidl_generate_interfaces(${PROJECT_NAME}
   "srv/ResetRobot.srv"
   "srv/BuildHeuristic.srv"
   "srv/QueryHeuristic.srv"
+  "srv/SetInitialPose.srv"
   DEPENDENCIES builtin_interfaces std_msgs geometry_msgs
 )
 

@@ -18,7 +18,7 @@ from nav_msgs.msg import Odometry
 from std_srvs.srv import Empty
 
 from haql_msgs.msg import SonarArray
-from haql_msgs.srv import ExecuteAction, ResetRobot
+from haql_msgs.srv import ExecuteAction, ResetRobot, SetInitialPose
 
 pytestmark = [pytest.mark.ros, pytest.mark.timeout(240)]  # first run after a build compiles the numba kernels
 
@@ -53,7 +53,7 @@ def test_poses_follow_ground_truth_with_the_sensor_stamps(ros):
     reset = ros.wait_for_service(ResetRobot, "reset")
     nomotion = ros.wait_for_service(Empty, "request_nomotion_update", timeout=60.0)
     relocalize = ros.wait_for_service(Empty, "reinitialize_global_localization")
-    set_pose = ros.wait_for_service(ResetRobot, "set_initial_pose")
+    set_pose = ros.wait_for_service(SetInitialPose, "set_initial_pose")
     ros.wait_for_publisher_match(poses.subscription, timeout=60.0)
     ros.wait_for_publisher_match(truth.subscription)
 
@@ -108,14 +108,21 @@ def test_poses_follow_ground_truth_with_the_sensor_stamps(ros):
     assert _ns(poses[-1].header.stamp) == _ns(res.stamp)
 
     # set_initial_pose: outside the map is refused, a pose inside is accepted
-    bad = ResetRobot.Request(random_pose=False)
-    bad.pose.x, bad.pose.y = 25.0, 3.0
+    bad = SetInitialPose.Request()
+    bad.pose.pose.position.x, bad.pose.pose.position.y = 25.0, 3.0
     out = call_service(set_pose, bad, ros.executor, 20.0)
     assert not out.success and "outside the map" in out.message
-    good = ResetRobot.Request(random_pose=False)
-    good.pose.x, good.pose.y, good.pose.theta = 7.0, 8.0, 1.0
+    good = SetInitialPose.Request()
+    good.pose.pose.position.x, good.pose.pose.position.y = 7.0, 8.0
+    good.pose.pose.orientation.z, good.pose.pose.orientation.w = math.sin(0.5), math.cos(0.5)  # yaw 1.0
+    good.pose.covariance[0] = good.pose.covariance[7] = 0.01
+    good.pose.covariance[35] = 0.01
     out = call_service(set_pose, good, ros.executor, 20.0)
-    assert out.success and abs(out.pose.x - 7.0) < 0.3 and abs(out.pose.y - 8.0) < 0.3
+    assert out.success and abs(out.estimate.x - 7.0) < 0.3 and abs(out.estimate.y - 8.0) < 0.3
+    assert abs(math.remainder(out.estimate.theta - 1.0, 2 * math.pi)) < 0.3
+    spread = call_service(set_pose, SetInitialPose.Request(global_localization=True), ros.executor, 20.0)
+    assert spread.success
+    call_service(set_pose, good, ros.executor, 20.0)  # back to the bogus pose: relocalization must undo it
 
     # global relocalization after the bogus initial pose: the sonar pulls the estimate back to the truth
     call_service(relocalize, Empty.Request(), ros.executor, 20.0)

@@ -87,6 +87,9 @@ def test_services_and_topics(ros):
     sonar = msgs["sonar"]
     assert len(sonar.ranges) == 8 and sonar.max_range == pytest.approx(5.0)
     assert sonar.beam_angles[0] == pytest.approx(math.pi / 2, abs=1e-6)
+    from haql_sim.robot import SONAR_MOUNTS
+    assert list(sonar.mount_x) == pytest.approx(SONAR_MOUNTS[:, 0], abs=1e-6)
+    assert list(sonar.mount_y) == pytest.approx(SONAR_MOUNTS[:, 1], abs=1e-6)
     odom = msgs["odom"]
     assert odom.header.frame_id == "odom" and odom.pose.covariance[0] > 0.0  # grows with the motion
     grid = got["map"][-1]

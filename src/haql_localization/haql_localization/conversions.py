@@ -115,14 +115,23 @@ def map_from_occupancy_grid(msg) -> OccupancyMap:
 
 
 def sonar_geometry_from_msg(msg, mount_xy: np.ndarray) -> SonarGeometry:
-    """haql_msgs/SonarArray (beam angles, cone, range limits) + mount positions (n, 2) -> SonarGeometry.
+    """haql_msgs/SonarArray (beam angles, mounts, cone, range limits) -> SonarGeometry.
+
+    The mount positions come from the message (``mount_x``/``mount_y``) when it carries them, else from
+    ``mount_xy`` (n, 2), the node's ``sonar_mount_xy`` parameter.
 
     Raises:
-        LocalizationError: the message and the mount positions disagree on the number of sonars.
+        LocalizationError: the arrays of the message (or the message and ``mount_xy``) disagree on the number
+            of sonars.
     """
     angles = np.asarray(msg.beam_angles, dtype=np.float64)
     if angles.size != len(msg.ranges):
         raise LocalizationError(f"sonar: {len(msg.ranges)} ranges but {angles.size} beam angles")
+    if len(msg.mount_x) or len(msg.mount_y):
+        if len(msg.mount_x) != angles.size or len(msg.mount_y) != angles.size:
+            raise LocalizationError(f"sonar: {angles.size} beams but {len(msg.mount_x)} mount_x and "
+                                    f"{len(msg.mount_y)} mount_y values")
+        mount_xy = np.column_stack([np.asarray(msg.mount_x, np.float64), np.asarray(msg.mount_y, np.float64)])
     if mount_xy.shape[0] != angles.size:
         raise LocalizationError(
             f"sonar: {angles.size} beams but parameter sonar_mount_xy gives {mount_xy.shape[0]} mount positions")

@@ -5,7 +5,7 @@ comes from the ``map`` topic (transient local) or the ``map_yaml`` parameter. Pu
 (geometry_msgs/PoseWithCovarianceStamped, one per sensor update, stamped with the sensor stamp) and
 ``particle_cloud`` (geometry_msgs/PoseArray, every ``particle_cloud_every`` updates). Services
 ``reinitialize_global_localization`` and ``request_nomotion_update`` (std_srvs/Empty) and ``set_initial_pose``
-(haql_msgs/ResetRobot: ``random_pose`` = global localization, else the given pose); topic ``initialpose``
+(haql_msgs/SetInitialPose: ``global_localization`` or a pose with covariance); topic ``initialpose``
 (geometry_msgs/PoseWithCovarianceStamped) as in nav2. Parameters = the fields of
 :class:`haql_localization.core.MclConfig` plus the node parameters below. Reference:
 ``src/haql_localization/README.md``.
@@ -28,7 +28,7 @@ from rclpy.node import Node
 from std_srvs.srv import Empty
 
 from haql_msgs.msg import SonarArray
-from haql_msgs.srv import ResetRobot
+from haql_msgs.srv import SetInitialPose
 
 from . import conversions as conv
 from .core import LocalizationError, MclConfig, MonteCarloLocalization
@@ -42,8 +42,8 @@ P2DX_MOUNT_XY = [0.069, 0.136, 0.114, 0.119, 0.148, 0.078, 0.166, 0.027,
 NODE_PARAMETERS = {
     "map_yaml": ("", "map_server yaml of the map; empty = take the map from the 'map' topic (transient local)"),
     "sonar_mount_xy": (P2DX_MOUNT_XY, "x0, y0, x1, y1, ... position of each sonar in base_link (m), in the order "
-                                      "of SonarArray.ranges; beam angles, cone width and range limits come from "
-                                      "the SonarArray messages"),
+                                      "of SonarArray.ranges, used when a SonarArray carries no mount_x/mount_y; "
+                                      "beam angles, cone width and range limits come from the messages"),
     "global_frame_id": ("map", "frame_id of mcl_pose and particle_cloud"),
     "particle_cloud_every": (5, "publish particle_cloud every this many sensor updates (0 = never)"),
     "initial_pose": ([0.0], "[x, y, theta] to start from set_initial_pose with the initial_cov_* variances; "
@@ -111,7 +111,7 @@ class MclNode(Node):
             self.create_subscription(OccupancyGrid, "map", self._on_map, LATCHED)
         self.create_service(Empty, "reinitialize_global_localization", self._on_global)
         self.create_service(Empty, "request_nomotion_update", self._on_nomotion)
-        self.create_service(ResetRobot, "set_initial_pose", self._on_set_initial_pose)
+        self.create_service(SetInitialPose, "set_initial_pose", self._on_set_initial_pose)
         src = p["map_yaml"] or "the 'map' topic"
         self.get_logger().info(f"mcl ready: map from {src}, {self.config.max_particles} particles max, "
                                f"sensor_model={self.config.sensor_model}, seed={self.config.seed}")
@@ -233,23 +233,23 @@ class MclNode(Node):
 
     def _on_set_initial_pose(self, request, response):
         try:
-            if request.random_pose:
+            if request.global_localization:
                 if self.mcl is not None:
                     self.mcl.global_localization()
                 else:
                     self._initial_pose = None
                 err = ""
             else:
-                err = self._set_pose(float(request.pose.x), float(request.pose.y), float(request.pose.theta))
+                x, y, th = conv.pose_from_pose_msg(request.pose.pose)
+                cov = conv.covariance_3x3(request.pose.covariance)
+                err = self._set_pose(x, y, th, cov if np.any(cov) else None)
         except LocalizationError as exc:
             err = str(exc)
         response.success = not err
         response.message = err or "ok"
         if self.mcl is not None:
             e = self.mcl.estimate
-            response.pose.x, response.pose.y, response.pose.theta = e.x, e.y, e.theta
-        if self._last is not None:
-            response.stamp = conv.stamp_from_ns(self._last[0])
+            response.estimate.x, response.estimate.y, response.estimate.theta = e.x, e.y, e.theta
         if err:
             self.get_logger().error(f"set_initial_pose: {err}")
         return response

@@ -7,6 +7,10 @@ std_msgs/Header header
 float32[] ranges
 # Direction of each beam axis in the robot frame, radians, counter-clockwise from the robot's +x (forward).
 float32[] beam_angles
+# Position of each transducer in the robot frame (header.frame_id), metres; ranges are measured from there.
+# Empty when unknown (consumers then use their own configuration).
+float32[] mount_x
+float32[] mount_y
 # Full opening angle of every beam cone, radians.
 float32 cone_width
 # Shortest and longest measurable range, metres.

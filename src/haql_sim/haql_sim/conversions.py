@@ -72,14 +72,16 @@ def odometry_msg(pose: Pose2D, stamp: Time, frame_id: str, covariance: np.ndarra
     return msg
 
 
-def sonar_msg(ranges: np.ndarray, beam_angles: np.ndarray, cone_width: float, min_range: float,
+def sonar_msg(ranges: np.ndarray, mounts: np.ndarray, cone_width: float, min_range: float,
               max_range: float, stamp: Time) -> SonarArray:
-    """haql_msgs/SonarArray in base_link."""
+    """haql_msgs/SonarArray in base_link; ``mounts`` is (n, 3): x, y, beam angle of each sonar."""
     msg = SonarArray()
     msg.header.stamp = stamp
     msg.header.frame_id = BASE_FRAME
     msg.ranges = [float(r) for r in ranges]
-    msg.beam_angles = [float(a) for a in beam_angles]
+    msg.beam_angles = [float(a) for a in mounts[:, 2]]
+    msg.mount_x = [float(v) for v in mounts[:, 0]]
+    msg.mount_y = [float(v) for v in mounts[:, 1]]
     msg.cone_width = float(cone_width)
     msg.min_range = float(min_range)
     msg.max_range = float(max_range)

@@ -123,7 +123,7 @@ class SimulatorNode(Node):
         stamp = conv.stamp_from_ns(result.time_ns)
         sim = self.sim
         self.pub_clock.publish(conv.clock_msg(stamp))
-        self.pub_sonar.publish(conv.sonar_msg(result.ranges, sim.sonar_mounts[:, 2], sim.sonar_cone_width,
+        self.pub_sonar.publish(conv.sonar_msg(result.ranges, sim.sonar_mounts, sim.sonar_cone_width,
                                               sim.sonar_min_range, sim.sonar_max_range, stamp))
         self.pub_odom.publish(conv.odometry_msg(result.odom_pose, stamp, conv.ODOM_FRAME, result.odom_covariance))
         self.pub_truth.publish(conv.odometry_msg(result.true_pose, stamp, conv.MAP_FRAME))
