@@ -14,20 +14,18 @@ Reference page: ``src/haql_learner/README.md`` (parameters, topics, services).
 from __future__ import annotations
 
 import dataclasses
-import sys
 import time
 
 import numpy as np
-import rclpy
 from geometry_msgs.msg import PoseWithCovarianceStamped
 from haql_ros.graph import GraphTimeout, wait_for_publishers, wait_for_subscribers, wait_until
-from haql_ros.node_main import FatalError, UsageError
+from haql_ros.node_main import FatalError, UsageError, main_wrapper
 from haql_ros.qos import LOSSLESS, RELIABLE
 from haql_ros.service import ServiceCaller, ServiceTimeout
 from nav_msgs.msg import Odometry
 from rcl_interfaces.msg import ParameterDescriptor
 from rclpy.exceptions import ParameterException
-from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
+from rclpy.executors import SingleThreadedExecutor
 from rclpy.node import Node
 from std_msgs.msg import UInt64
 from std_srvs.srv import Empty
@@ -225,36 +223,12 @@ class LearnerNode(Node):
         t_end = time.monotonic() + 0.5
         while time.monotonic() < t_end:
             self.executor_.spin_once(timeout_sec=0.05)
+        print(f"learner: done, steps per episode {res.steps.tolist()}", flush=True)
         return {"steps": res.steps.tolist()}
 
 
-def main(args=None) -> int:
-    """Console entry point: run the session, exit 0 when it is complete (1 on a fatal error, 2 usage)."""
-    rclpy.init(args=args)
-    node = None
-    code = 0
-    try:
-        node = LearnerNode()
-        out = node.run()
-        print(f"learner: done, steps per episode {out['steps']}", flush=True)
-    except (KeyboardInterrupt, ExternalShutdownException):
-        code = 0
-    except UsageError as exc:
-        print(f"learner: error: {exc}", file=sys.stderr, flush=True)
-        code = 2
-    except FatalError as exc:
-        print(f"learner: error: {exc}", file=sys.stderr, flush=True)
-        code = 1
-    finally:
-        if node is not None:
-            node.destroy_node()
-        rclpy.try_shutdown()
-    return code
-
-
-def entry() -> None:
-    """``console_scripts`` wrapper."""
-    sys.exit(main())
+main = main_wrapper(LearnerNode, name="learner", loop=True)
+entry = main  # console_scripts target (setup.py)
 
 
 if __name__ == "__main__":

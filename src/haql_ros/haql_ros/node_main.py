@@ -59,28 +59,36 @@ def run_node(
     node_factory: Callable[[], Node],
     args: Optional[Sequence[str]] = None,
     name: Optional[str] = None,
+    loop: bool = False,
 ) -> int:
-    """Init rclpy, create the node, spin until shutdown, clean up; return the exit code.
+    """Init rclpy, create the node, spin until shutdown (or run its loop), clean up; return the exit code.
 
     Args:
         node_factory: builds the node (called after ``rclpy.init``).
         args: command line (``sys.argv`` when None); ROS arguments are handled by rclpy.
         name: name used in error messages (defaults to the factory's name).
+        loop: the node drives its own loop: call ``node.run()`` (which spins its executor itself) instead of
+            spinning, and end when it returns. Ctrl-C then raises ``KeyboardInterrupt`` in the loop at once
+            (rclpy's polite first-signal handling would leave a loop waiting for messages that never come).
 
     Returns:
         0 on a clean shutdown (Ctrl-C, SIGTERM, external shutdown), 1 on a fatal error,
         2 on a usage error.
     """
     label = name or getattr(node_factory, "__name__", "node")
-    _install_polite_signal_handlers()
+    if not loop:
+        _install_polite_signal_handlers()
     rclpy.init(args=args)
     node = None
     code = 0
     try:
         node = node_factory()
-        executor = SingleThreadedExecutor()
-        executor.add_node(node)
-        executor.spin()
+        if loop:
+            node.run()
+        else:
+            executor = SingleThreadedExecutor()
+            executor.add_node(node)
+            executor.spin()
     except (KeyboardInterrupt, ExternalShutdownException):
         code = 0
     except UsageError as exc:
@@ -113,10 +121,11 @@ def run_node(
     return code
 
 
-def main_wrapper(node_factory: Callable[[], Node], name: Optional[str] = None) -> Callable[..., int]:
+def main_wrapper(node_factory: Callable[[], Node], name: Optional[str] = None,
+                 loop: bool = False) -> Callable[..., int]:
     """Return a console-script ``main(args=None)`` that exits with ``run_node``'s code."""
 
     def main(args: Optional[Sequence[str]] = None) -> int:
-        sys.exit(run_node(node_factory, args=args, name=name))
+        sys.exit(run_node(node_factory, args=args, name=name, loop=loop))
 
     return main
