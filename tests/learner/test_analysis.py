@@ -122,3 +122,13 @@ def test_truncated_foreign_and_missing_inputs_exit_2(tmp_path, capsys):
         err = capsys.readouterr().err
         assert word in err and len(err.strip().splitlines()) == 1, err
     assert analyze_main([str(bag), "--out", str(tmp_path / "ok")]) == 0
+
+
+def test_single_session_report_says_na_instead_of_nan(tmp_path):
+    """One session per algorithm (the README's main job): no spread, no t-test -> "n/a", never "nan" or "± 0"."""
+    bag = tmp_path / "one.mcap"
+    write_bag(bag, [ep for ep in _episodes() if ep[1] == 0], heuristic=_heuristic())
+    text = analyze_path(bag, tmp_path / "rep").read_text()
+    row5 = next(line for line in text.splitlines() if line.startswith("| 5 |"))
+    assert row5.startswith("| 5 | 45 ± n/a | 11 ± n/a | n/a | n/a |"), row5
+    assert "nan" not in text and "no standard deviation and no t-test" in text

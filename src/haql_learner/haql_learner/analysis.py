@@ -104,12 +104,19 @@ def write_report(data: RunData, out_dir: Path) -> Path:
         for r in rows:
             pq = PAPER["table_iii"].get(r.episode)
             paper = (f"{pq[0]:,} ± {pq[1]:,} | {pq[2]} ± {pq[3]} | {pq[4]}" if pq else " | | ")
-            lines.append(f"| {r.episode} | {_fmt(r.q_mean)} ± {_fmt(r.q_std)} | {_fmt(r.haql_mean)} ± "
-                         f"{_fmt(r.haql_std)} | {r.abs_t:.3f} | {r.p_value:.2g} | {paper} |")
+            q_std = _fmt(r.q_std) if r.n_q > 1 else "n/a"  # a single session has no spread
+            h_std = _fmt(r.haql_std) if r.n_haql > 1 else "n/a"
+            t = f"{r.abs_t:.3f}" if math.isfinite(r.abs_t) else "n/a"
+            p = f"{r.p_value:.2g}" if math.isfinite(r.p_value) else "n/a"
+            lines.append(f"| {r.episode} | {_fmt(r.q_mean)} ± {q_std} | {_fmt(r.haql_mean)} ± {h_std} | {t} | {p} "
+                         f"| {paper} |")
         if rows:
             lines += ["", f"Test: {TEST_NAME}; n = {rows[0].n_q} Q-learning and {rows[0].n_haql} HAQL sessions "
                       f"(paper: {PAPER['sessions']} each; its \"confidence level\" column is the p-value, "
                       "0.01–0.02 %)."]
+            if min(rows[0].n_q, rows[0].n_haql) < 2:
+                lines.append("With a single session per algorithm there is no standard deviation and no t-test "
+                             "(n/a); run more sessions for Table III.")
         if not rows:
             lines.append("Fewer than 5 episodes per session: no Table III rows.")
     else:
