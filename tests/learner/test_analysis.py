@@ -98,6 +98,7 @@ def test_bag_roundtrip_and_report(tmp_path):
     assert sketch.sum() == 20 and np.isfinite(direction).sum() == 20
     report = analyze_path(bag, tmp_path / "rep")
     assert "| 5 |" in report.read_text() and (tmp_path / "rep" / "fig24_paths.png").exists()
+    assert "q: 45 steps (session 0)" in report.read_text()   # the episode's 45 steps, not the path rows - 1
 
 
 def test_truncated_foreign_and_missing_inputs_exit_2(tmp_path, capsys):

@@ -122,10 +122,14 @@ def write_report(data: RunData, out_dir: Path) -> Path:
     else:
         lines.append("Table III needs both algorithms.")
     ex = []
+    # The episode's own step count: a results path holds the start pose + one row per step, a bag path one row
+    # per step (from LearningStep), so the path length alone is off by one for bags.
+    steps_of = {(str(e["algorithm"]), int(e["session"]), int(e["episode"])): int(e["steps"]) for e in data.episodes}
     for alg in ("q", "haql"):
         ks = sorted(k for k in data.paths if k[0] == alg and k[2] == 5)
         if ks:
-            ex.append(f"{alg}: {len(data.paths[ks[0]]) - 1} steps (session {ks[0][1]})")
+            n = steps_of.get((ks[0][0], int(ks[0][1]), int(ks[0][2])), len(data.paths[ks[0]]) - 1)
+            ex.append(f"{alg}: {n} steps (session {ks[0][1]})")
     if ex:
         lines += ["", f"Episode-5 example paths (Fig 24): {'; '.join(ex)} — paper: Q-learning "
                   f"{PAPER['example_path']['q']:,} vs HAQL {PAPER['example_path']['haql']} steps."]
