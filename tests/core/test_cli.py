@@ -34,49 +34,16 @@ def map_file(tmp_path):
 
 
 def test_learn_json_contract_subprocess(map_file, capsys):
-    r = _run(
-        "learn",
-        "--map",
-        str(map_file),
-        "--algo",
-        "haql",
-        "--sessions",
-        "3",
-        "--episodes",
-        "12",
-        "--accel-episode",
-        "5",
-        "--seed",
-        "4",
-        "--json",
-    )
+    args = ["learn", "--map", str(map_file), "--algo", "haql", "--sessions", "3", "--episodes", "12",
+            "--accel-episode", "5", "--seed", "4", "--json"]
+    r = _run(*args)
     assert r.returncode == 0, r.stderr
     out = json.loads(r.stdout)
     assert len(out["mean_steps"]) == len(out["std_steps"]) == 12
     assert out["env_steps"] == round(sum(out["mean_steps"]) * 3)
     assert out["seconds"] >= 0 and out["truncated_episodes"] == 0
     # same arguments in-process (no second interpreter start-up): identical numbers
-    assert (
-        main(
-            [
-                "learn",
-                "--map",
-                str(map_file),
-                "--algo",
-                "haql",
-                "--sessions",
-                "3",
-                "--episodes",
-                "12",
-                "--accel-episode",
-                "5",
-                "--seed",
-                "4",
-                "--json",
-            ]
-        )
-        == 0
-    )
+    assert main(args) == 0
     again = json.loads(capsys.readouterr().out)
     assert again["mean_steps"] == out["mean_steps"]
 
