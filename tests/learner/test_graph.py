@@ -27,33 +27,60 @@ from haql_learner.state import geometry_from_values
 pytestmark = pytest.mark.timeout(240)
 
 HELPER = Path(__file__).resolve().parent / "helpers" / "truth_localization.py"
-SEED, EPISODES, CAP = 3, 5, 400
+SEED, EPISODES, CAP, PARTICLES = 3, 5, 400, 2000
 
 
-def _launch_cmd(tmp_path, bag, algorithms="haql,q", cap=CAP, episodes=EPISODES):
+def _launch_cmd(tmp_path, bag, algorithms="haql,q", cap=CAP, episodes=EPISODES, localization="truth"):
     y = write_small_map(tmp_path / "map")
     cmd = [sys.executable, "-m", "haql_learner.launcher", "--algorithms", algorithms, "--sessions", "1",
            "--episodes", str(episodes), "--max-steps", str(cap), "--seed", str(SEED), "--map", str(y),
-           "--executable", f"mcl={HELPER}", "--bag", str(bag), "--timeout", "30",
-           "--param", "visit_threshold=1.0"]
+           "--particles", str(PARTICLES), "--bag", str(bag), "--timeout", "30", "--param", "visit_threshold=1.0"]
+    if localization == "truth":
+        cmd += ["--executable", f"mcl={HELPER}"]
     for k, v in GEOMETRY.items():
         cmd += ["--geometry", f"{k}={v}"]
     return cmd, y
 
 
-def _in_process(alg, map_yaml):
+def _in_process(alg, map_yaml, localization):
+    """Steps per episode and the (episode, estimate, ground truth) of every step, in-process."""
     lss, sim_seed, mcl_seed = session_seeds(SEED, 0)
     env = SimulatedRobot(SimulatedRobotConfig(sim_seed=sim_seed, mcl_seed=mcl_seed, map_yaml=str(map_yaml),
-                                              localization="truth"))
+                                              particles=PARTICLES, localization=localization))
     space, goal = geometry_from_values(GEOMETRY)
     cfg = LearnerConfig(algorithm=alg, episodes=EPISODES, max_steps=CAP, visit_threshold=1.0)
+    path = []
     try:
-        return run_session(env, cfg, np.random.default_rng(lss), space=space, goal=goal).steps
+        res = run_session(env, cfg, np.random.default_rng(lss), space=space, goal=goal,
+                          on_step=lambda r: path.append((r.episode, *r.estimate, *r.ground_truth)))
     finally:
         env.close()
+    return res.steps, np.asarray(path)
+
+
+def test_graph_with_mcl_node_matches_in_process_driver(tmp_path):
+    """The real mcl node (2,000 particles): same seed, same episodes and the same estimate at every step."""
+    bag = tmp_path / "bags" / "run.mcap"
+    cmd, y = _launch_cmd(tmp_path, bag, localization="mcl")
+    r = subprocess.run(cmd, capture_output=True, text=True, timeout=220)
+    assert r.returncode == 0, r.stdout + r.stderr
+    data = load_bag(bag, path_episodes=range(1, EPISODES + 1))  # mcap reader + decoder from the bag's schemas
+    for alg in ("haql", "q"):
+        ids, m = steps_matrix(data.episodes, alg)
+        assert ids == [0] and m.shape == (1, EPISODES)
+        steps, path = _in_process(alg, y, "mcl")
+        np.testing.assert_array_equal(m[0], steps)
+        for ep in range(1, EPISODES + 1):
+            mine = path[path[:, 0] == ep, 1:]
+            graph = data.paths[(alg, 0, ep)]
+            assert graph.shape == mine.shape
+            np.testing.assert_array_equal(graph[:, [0, 1, 3, 4]], mine[:, [0, 1, 3, 4]])  # x, y bit for bit
+            np.testing.assert_allclose(graph[:, [2, 5]], mine[:, [2, 5]], atol=1e-12)     # heading via quaternion
+    assert any(e["reached_goal"] for e in data.episodes)
 
 
 def test_graph_run_records_bag_and_matches_in_process_driver(tmp_path):
+    """With the perfect-localization stand-in for mcl: episodes end at the goal, the bag holds every part."""
     bag = tmp_path / "bags" / "run.mcap"
     cmd, y = _launch_cmd(tmp_path, bag)
     r = subprocess.run(cmd, capture_output=True, text=True, timeout=220)
@@ -62,7 +89,7 @@ def test_graph_run_records_bag_and_matches_in_process_driver(tmp_path):
     for alg in ("haql", "q"):
         ids, m = steps_matrix(data.episodes, alg)
         assert ids == [0] and m.shape == (1, EPISODES)
-        np.testing.assert_array_equal(m[0], _in_process(alg, y))   # same seed, same episode lengths
+        np.testing.assert_array_equal(m[0], _in_process(alg, y, "truth")[0])   # same seed, same episode lengths
     goals = [e for e in data.episodes if e["reached_goal"]]
     assert len(goals) >= 6 and all(e["steps"] < CAP and e["ground_truth_in_goal"] for e in goals)
     assert ("haql", 0) in data.heuristics and ("q", 0, 5) in data.paths

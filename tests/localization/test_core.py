@@ -22,7 +22,9 @@ from mcl_testing import SONAR, asymmetric_map, move, rect_map, sonar_ranges, wra
 from haql_localization import kernels as K
 
 MAP = asymmetric_map()
-BASE = MclConfig(max_particles=4000, min_particles=200, seed=3)
+# The synthetic sonar of mcl_testing has the filter's own cone model (no model error), so these mechanics tests
+# use a sharp sigma_hit; the default (0.4) is tuned against the simulator (haql-mcl-bench --starts).
+BASE = MclConfig(max_particles=4000, min_particles=200, seed=3, sigma_hit=0.15)
 
 
 def _err(est, true):
@@ -207,6 +209,34 @@ def test_same_seed_same_numbers_different_seed_different():
     assert not np.array_equal(a, c)
 
 
+def test_keyed_updates_depend_only_on_seed_and_data_since_global_localization():
+    """With sensor stamps, what happened before a global localization (other updates, other draws) is forgotten."""
+    rng = np.random.default_rng(3)
+    poses = [(0.5 + 0.2 * k, 2.0, 0.1 * k) for k in range(5)]
+    seq = [((0.2 * k, 0.0, 0.1 * k), sonar_ranges(MAP, p, noise=0.02, rng=rng), 1000 + 7 * k)
+           for k, p in enumerate(poses)]
+
+    def run(prefix_updates, extra_draws):
+        mcl = MonteCarloLocalization(MAP, SONAR, dataclasses.replace(BASE, seed=5))
+        for k in range(prefix_updates):  # history to erase; the last odometry too (else a motion is applied)
+            mcl.update((9.0 + k, -3.0, 1.0), sonar_ranges(MAP, (3.0, 0.5, 1.0)), stamp_ns=10 + k)
+        mcl.rng.random(extra_draws)
+        mcl.global_localization()
+        out = [mcl.update(odom, r, stamp_ns=t) for odom, r, t in seq]
+        return np.array([[e.x, e.y, e.theta, e.n_particles] for e in out]), mcl.particles.copy()
+
+    a, pa = run(0, 0)
+    b, pb = run(3, 17)
+    np.testing.assert_array_equal(a, b)
+    np.testing.assert_array_equal(pa, pb)
+    mcl = MonteCarloLocalization(MAP, SONAR, dataclasses.replace(BASE, seed=6))   # another seed, other numbers
+    c = np.array([[e.x, e.y, e.theta, e.n_particles] for e in
+                  (mcl.update(odom, r, stamp_ns=t) for odom, r, t in seq)])
+    assert not np.array_equal(a, c)
+    with pytest.raises(LocalizationError, match="stamp_ns"):
+        mcl.update(seq[0][0], seq[0][1], stamp_ns=-1)
+
+
 def test_bad_inputs_are_rejected_and_leave_the_state_intact():
     mcl = MonteCarloLocalization(MAP, SONAR, BASE)
     mcl.update((0.0, 0.0, 0.0), sonar_ranges(MAP, (1.5, 2.0, 0.0)))
@@ -268,3 +298,19 @@ def test_core_imports_without_rclpy():
             "assert 'rclpy' not in [m for m in sys.modules if sys.modules[m] is not None]\n")
     res = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=120)
     assert res.returncode == 0, res.stderr
+
+
+def test_bench_global_starts_reports_settling_and_rejects_unknown_fields(capsys, tmp_path):
+    from haql_localization.bench import main
+
+    assert main(["--skip-speed", "--skip-accuracy", "--starts", "2", "--start-actions", "25", "--no-progress",
+                 "--set", "sigma_hit=0.3", "--out", str(tmp_path)]) == 0
+    out = capsys.readouterr().out
+    assert "global starts (2 x 25 actions, sigma_hit 0.3)" in out
+    import json
+
+    g = json.loads((tmp_path / "config.json").read_text())["global_starts"]
+    assert len(g["settled_step"]) == 2 and all(0 <= s <= 25 for s in g["settled_step"])
+    assert 0.0 <= g["wrong_steps"] <= 1.0
+    assert main(["--skip-speed", "--skip-accuracy", "--set", "sigma_hitt=0.3", "--out", str(tmp_path)]) == 2
+    assert "sigma_hitt" in capsys.readouterr().err

@@ -3,7 +3,8 @@
 This is the in-process counterpart of the node graph (ARCHITECTURE.md, "One action, in lockstep"):
 
 1. ``Simulator.execute(action)`` runs the macro-action and senses (sonar + odometry + ground truth, one stamp);
-2. ``MonteCarloLocalization.update(odom_pose, ranges)`` updates on that odometry/sonar pair;
+2. ``MonteCarloLocalization.update(odom_pose, ranges, stamp_ns=stamp)`` updates on that odometry/sonar pair, as
+   the mcl node reads them from the messages (:func:`as_transmitted`), with the randomness keyed by the stamp;
 3. the learner receives the estimate with that stamp.
 
 On every reset the simulator samples a random collision-free pose (Sec. 6.3: "The robot starts each
@@ -13,11 +14,36 @@ was carried to a new place would need; the first estimate comes from the reset's
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
+
+import numpy as np
 
 from .environment import Observation
 
-__all__ = ["SimulatedRobot", "SimulatedRobotConfig"]
+__all__ = ["SimulatedRobot", "SimulatedRobotConfig", "as_transmitted", "geometry_as_transmitted"]
+
+
+def _f32(values) -> np.ndarray:
+    return np.asarray(values, dtype=np.float64).astype(np.float32).astype(np.float64)
+
+
+def as_transmitted(odom_pose, ranges) -> tuple[tuple[float, float, float], np.ndarray]:
+    """Odometry and sonar ranges exactly as the mcl node reads them from the simulator's messages.
+
+    nav_msgs/Odometry carries the heading as a quaternion (``haql_sim.conversions.odometry_msg``: z = sin(θ/2),
+    w = cos(θ/2)), read back with ``haql_localization.conversions.yaw_from_quaternion``; haql_msgs/SonarArray
+    carries float32 ranges. Feeding the filter these values makes the in-process driver bit-identical to the
+    graph (tests/learner/test_graph.py).
+    """
+    z, w = math.sin(odom_pose.theta / 2), math.cos(odom_pose.theta / 2)
+    theta = math.atan2(2.0 * (w * z), 1.0 - 2.0 * (z * z))
+    return (float(odom_pose.x), float(odom_pose.y), theta), _f32(ranges)
+
+
+def geometry_as_transmitted(mounts, cone_width, min_range, max_range):
+    """Sonar geometry (mounts (n, 3), cone, range limits) quantized to SonarArray's float32 fields."""
+    return (_f32(mounts), float(_f32(cone_width)), float(_f32(min_range)), float(_f32(max_range)))
 
 
 @dataclass(frozen=True)
@@ -72,7 +98,8 @@ class SimulatedRobot:
         self.sim = Simulator(SimConfig(**sim_kw))
         s = self.sim
         s.reset()  # as the simulator node does at start-up, so both drivers draw the same reset poses
-        geometry = SonarGeometry(s.sonar_mounts, s.sonar_cone_width, s.sonar_min_range, s.sonar_max_range)
+        geometry = SonarGeometry(*geometry_as_transmitted(s.sonar_mounts, s.sonar_cone_width,
+                                                           s.sonar_min_range, s.sonar_max_range))
         mcl_kw = dict(config.mcl_overrides)
         names = _fields(MclConfig)
         for key, value in (("seed", int(config.mcl_seed)), ("particles", int(config.particles)),
@@ -87,15 +114,10 @@ class SimulatedRobot:
         if self.perfect:
             truth = (float(t.x), float(t.y), float(t.theta))
             return Observation(estimate=truth, truth=truth, bumped=bool(r.bumped), stamp_ns=int(r.time_ns))
-        odom = r.odom_pose
         if reset:
-            self.mcl.global_localization()
-            # The simulator's odometry restarts at the new pose on a reset: the jump from the previous
-            # episode's odometry is not a motion. MclConfig has no API for this yet (requested from the
-            # localization package); forget the last odometry so the first update applies no motion.
-            if getattr(self.mcl, "_last_odom", None) is not None:
-                self.mcl._last_odom = None
-        est = self.mcl.update((odom.x, odom.y, odom.theta), r.ranges)
+            self.mcl.global_localization()  # forgets the last odometry: the reset's jump is not a motion
+        odom, ranges = as_transmitted(r.odom_pose, r.ranges)
+        est = self.mcl.update(odom, ranges, stamp_ns=int(r.time_ns))
         self.last_estimate = est
         return Observation(estimate=(float(est.x), float(est.y), float(est.theta)),
                            truth=(float(t.x), float(t.y), float(t.theta)), bumped=bool(r.bumped),

@@ -10,6 +10,12 @@ tracking sequence, at a fixed 10,000 particles (``min_particles = max_particles`
 once converged. Both wall-clock and process CPU time are reported (the CPU figure is less sensitive to
 other processes on a shared machine).
 
+Global starts (``--starts N``): N fresh filters, each from global localization at a random reset pose followed
+by ``--start-actions`` random actions (keyed by the sensor stamps, as the node runs); prints after how many
+actions the error stays below 0.3 m for good, how many starts never get there, the fraction of steps with a
+wrong estimate and the tracking error once converged. This is the figure behind ``sigma_hit``'s default
+(compare with ``--set sigma_hit=0.15``).
+
 Outputs in ``--out``: ``config.json`` (arguments, configs, versions), ``steps.csv`` (one row per action),
 ``error_curve.png``.
 """
@@ -28,7 +34,7 @@ from pathlib import Path
 
 import numpy as np
 
-__all__ = ["main", "run_accuracy", "run_speed"]
+__all__ = ["main", "run_accuracy", "run_global_starts", "run_speed"]
 
 _CONV_POS = 0.3
 _CONV_ANG = 0.3
@@ -98,6 +104,44 @@ def run_accuracy(steps: int, seed: int, mcl_config, sim_config=None, progress: b
         median_particles_after=float(np.median([r["n_particles"] for r in rows[after]])) if k >= 0 else float("nan"),
     )
     return dict(rows=rows, summary=summary, sim_config=dataclasses.asdict(sim_config))
+
+
+def run_global_starts(n_starts: int, actions: int, seed: int, mcl_config, progress: bool = True) -> dict:
+    """``n_starts`` global localizations at random poses of the default arena, ``actions`` random actions each.
+
+    Returns the per-start step after which the position error stays <= 0.3 m (``actions`` = never), the
+    fraction of all steps with a larger error, and the median / 95th percentile error of starts that converged
+    within 20 actions, over their actions 20 and later.
+    """
+    from haql_sim.core import SimConfig, Simulator
+    from tqdm import tqdm
+
+    from .core import MonteCarloLocalization
+
+    rng = np.random.default_rng(seed)
+    settled, wrong, tracking = [], [], []
+    with Simulator(SimConfig(seed=seed)) as sim:
+        sim.reset()
+        geometry = _sim_geometry(sim)
+        for k in tqdm(range(n_starts), desc="global starts", disable=not progress, unit="start"):
+            mcl = MonteCarloLocalization(sim.map, geometry, dataclasses.replace(mcl_config, seed=seed + k))
+            r = sim.reset()
+            err = np.empty(actions)
+            for step in range(actions):
+                est = mcl.update((r.odom_pose.x, r.odom_pose.y, r.odom_pose.theta), r.ranges, stamp_ns=r.time_ns)
+                err[step] = math.hypot(est.x - r.true_pose.x, est.y - r.true_pose.y)
+                r = sim.execute(int(rng.integers(0, 4)))
+            bad = np.flatnonzero(err > _CONV_POS)
+            settled.append(0 if bad.size == 0 else int(bad[-1]) + 1)
+            wrong.append(float(np.mean(err > _CONV_POS)))
+            if settled[-1] < 20:
+                tracking.extend(err[20:].tolist())
+    settled_a = np.asarray(settled)
+    return dict(starts=n_starts, actions=actions, settled_step=settled,
+                median_settled=float(np.median(settled_a)), p90_settled=float(np.percentile(settled_a, 90)),
+                never=float(np.mean(settled_a >= actions - _CONV_HOLD)), wrong_steps=float(np.mean(wrong)),
+                tracking_median=float(np.median(tracking)) if tracking else float("nan"),
+                tracking_p95=float(np.percentile(tracking, 95)) if tracking else float("nan"))
 
 
 def _record(steps: int, seed: int):
@@ -201,14 +245,32 @@ def main(argv=None) -> int:
     ap.add_argument("--skip-accuracy", action="store_true", help="only the speed figures")
     ap.add_argument("--skip-speed", action="store_true", help="only the accuracy run")
     ap.add_argument("--sensor-model", choices=("beam", "likelihood_field"), default="beam")
+    ap.add_argument("--starts", type=int, default=0, help="global-start runs (0 = skip; README uses 80)")
+    ap.add_argument("--start-actions", type=int, default=150, help="random actions per global start (default 150)")
+    ap.add_argument("--set", action="append", default=[], metavar="FIELD=VALUE",
+                    help="override an MclConfig field, e.g. sigma_hit=0.15 (repeatable)")
     ap.add_argument("--out", type=Path, default=Path("results/mcl_bench"), help="output directory")
     ap.add_argument("--no-progress", action="store_true")
     args = ap.parse_args(argv)
     if args.steps < 1 or args.speed_steps < 20:
         print("haql-mcl-bench: error: --steps must be >= 1 and --speed-steps >= 20", file=sys.stderr)
         return 2
+    fields = MclConfig.describe()
+    overrides = {}
+    for item in args.set:
+        name, sep, value = item.partition("=")
+        if not sep or name not in fields or name == "seed":
+            print(f"haql-mcl-bench: error: --set {item!r}: expected FIELD=VALUE with an MclConfig field other "
+                  "than seed", file=sys.stderr)
+            return 2
+        try:
+            overrides[name] = type(fields[name]["default"])(value)
+        except ValueError:
+            print(f"haql-mcl-bench: error: --set {item!r}: not a {type(fields[name]['default']).__name__}",
+                  file=sys.stderr)
+            return 2
     try:
-        base = MclConfig(seed=args.seed, sensor_model=args.sensor_model)
+        base = MclConfig(**{"seed": args.seed, "sensor_model": args.sensor_model, **overrides})
     except LocalizationError as exc:
         print(f"haql-mcl-bench: error: {exc}", file=sys.stderr)
         return 2
@@ -245,6 +307,13 @@ def main(argv=None) -> int:
               f"95th pct {s['p95_pos_err']:.3f} m, {s['p95_ang_err']:.3f} rad; "
               f"median particles {s['median_particles_after']:.0f}")
         print(f"wrote {args.out / 'steps.csv'} and {args.out / 'error_curve.png'}")
+    if args.starts > 0:
+        g = run_global_starts(args.starts, args.start_actions, args.seed, base, progress=not args.no_progress)
+        report["global_starts"] = g
+        print(f"global starts ({g['starts']} x {g['actions']} actions, sigma_hit {base.sigma_hit}): error <= "
+              f"{_CONV_POS} m for good after {g['median_settled']:.0f} actions median, {g['p90_settled']:.0f} p90; "
+              f"never: {100 * g['never']:.1f} % of starts; wrong estimate in {100 * g['wrong_steps']:.1f} % of steps; "
+              f"tracking error {g['tracking_median']:.3f} m median, {g['tracking_p95']:.3f} m p95")
     (args.out / "config.json").write_text(json.dumps(report, indent=2, default=str))
     return 0
 

@@ -86,8 +86,13 @@ class MclConfig:
     """Mixture weight of max-range ("no echo") readings (z_max)."""
     z_rand: float = 0.2
     """Mixture weight of uniformly random readings (z_rand)."""
-    sigma_hit: float = 0.15
-    """Standard deviation of the hit component, m (sigma_hit); also the likelihood-field Gaussian."""
+    sigma_hit: float = 0.4
+    """Standard deviation of the hit component, m (sigma_hit); also the likelihood-field Gaussian. Wider than
+    the simulator's 0.03 m range noise on purpose: the 8 beams' model errors (cone minimum, table quantization)
+    are correlated, and the product of 8 sharp likelihoods commits global localization to a wrong cluster.
+    ``haql-mcl-bench --starts 80`` (80 global starts, 150 actions each): 0.15 m never converged in 15 % of the
+    starts (21.8 % of all steps wrong), 0.4 m in 2.5 % (7.5 %), at a tracking error of 0.044 m median
+    instead of 0.024 m."""
     lambda_short: float = 0.1
     """Rate of the exponential short-reading component, 1/m (lambda_short)."""
     laser_likelihood_max_dist: float = 2.0
@@ -137,7 +142,8 @@ class MclConfig:
     converged_radius: float = 0.3
     """... and its position standard deviation sqrt(var_x + var_y) is at most this, m."""
     seed: int = 0
-    """Seed of the filter's random generator (motion noise, resampling, global localization)."""
+    """Seed of the filter's random generator (motion noise, resampling, global localization); an update given
+    its sensor stamp draws from a generator keyed by (seed, stamp), see :meth:`MonteCarloLocalization.update`."""
 
     @classmethod
     def describe(cls) -> dict[str, dict]:
@@ -398,6 +404,7 @@ class MonteCarloLocalization:
         self._w_fast = 0.0
         self._n_injected = 0
         self._updates = 0
+        self._global_pending = False
         self._estimate: PoseEstimate | None = None
         self.global_localization()
 
@@ -445,10 +452,19 @@ class MonteCarloLocalization:
         self._estimate = self._compute_estimate()[0]
 
     def global_localization(self) -> None:
-        """Spread ``max_particles`` particles uniformly over the free space with uniform headings."""
+        """Spread ``max_particles`` particles uniformly over the free space with uniform headings.
+
+        The last odometry is forgotten: the next update applies no motion (after a reset the odometry
+        restarts elsewhere, and a uniform cloud has nothing to move). When that update comes with a sensor
+        stamp, the uniform cloud is drawn again from the stamp's generator, so what follows a global
+        localization depends only on the seed and the data after it (see :meth:`update`).
+        """
         n = self.config.max_particles
         self._sample_free(n, self._particles)
         self._reset_state(n)
+        self._last_odom = None
+        self._updates = 0
+        self._global_pending = True
 
     def set_initial_pose(self, x: float, y: float, theta: float, cov=None) -> None:
         """Draw ``max_particles`` particles from a Gaussian around ``(x, y, theta)``.
@@ -484,6 +500,7 @@ class MonteCarloLocalization:
         if evals.min() < -1e-9 * max(1.0, abs(evals.max())):
             raise LocalizationError("initial pose: covariance is not positive semi-definite")
         a = evecs * np.sqrt(np.clip(evals, 0.0, None))
+        self._global_pending = False
         n = c.max_particles
         e = self.rng.standard_normal((n, 3))
         self._particles[:n] = np.array(vals) + e @ a.T
@@ -511,13 +528,19 @@ class MonteCarloLocalization:
             raise LocalizationError(f"sonar ranges contain NaN or inf: {r.tolist()}")
         return odom, np.ascontiguousarray(r)
 
-    def update(self, odom_pose, ranges, *, force: bool = False) -> PoseEstimate:
+    def update(self, odom_pose, ranges, *, force: bool = False, stamp_ns: int | None = None) -> PoseEstimate:
         """One filter step: motion from the odometry delta since the last call, sensor update, resampling.
 
         Args:
-            odom_pose: odometry pose ``(x, y, theta)`` in the odometry frame; the first call applies no motion.
+            odom_pose: odometry pose ``(x, y, theta)`` in the odometry frame; the first call (and the first
+                after :meth:`global_localization`) applies no motion.
             ranges: one range per sonar, m (clipped to [min_range, max_range]; max_range = no echo).
             force: update even if the motion is below ``update_min_d``/``update_min_a`` (nomotion update).
+            stamp_ns: sensor stamp (ns, >= 0). When given, this update draws its random numbers from
+                ``default_rng([config.seed, stamp_ns])`` (and redraws a pending global localization from it):
+                the filter is then a function of the seed and its inputs alone, whatever it did before the last
+                global localization, so two drivers that feed it the same data get the same estimates
+                (the node graph and the in-process driver of haql_learner).
 
         Returns:
             The new :class:`PoseEstimate`.
@@ -527,6 +550,14 @@ class MonteCarloLocalization:
         """
         odom, r = self._validate(odom_pose, ranges)
         c = self.config
+        if stamp_ns is not None:
+            if int(stamp_ns) < 0:
+                raise LocalizationError(f"stamp_ns must be >= 0, got {stamp_ns}")
+            self.rng = np.random.default_rng([int(c.seed), int(stamp_ns)])
+            if self._global_pending:
+                self._sample_free(c.max_particles, self._particles)
+                self._reset_state(c.max_particles)
+        self._global_pending = False
         if self._last_odom is not None:
             rot1, trans, rot2, rn1, rn2 = odometry_delta(self._last_odom, odom)
             turned = abs(math.remainder(odom[2] - self._last_odom[2], 2 * math.pi))

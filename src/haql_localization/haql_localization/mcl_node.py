@@ -190,7 +190,7 @@ class MclNode(Node):
             return
         ranges = np.asarray(sonar.ranges, dtype=np.float64)
         try:
-            est = self.mcl.update(odom, ranges)
+            est = self.mcl.update(odom, ranges, stamp_ns=stamp)  # keyed randomness (MclConfig.seed)
         except LocalizationError as exc:
             self.get_logger().error(f"{exc}; message ignored (stamp {stamp} ns)")
             return
