@@ -174,3 +174,39 @@ def test_learner_node_resumes_from_its_checkpoint(ros, tmp_path):
     assert len(episodes) == len(set(episodes))     # nothing run twice
     assert set(range(saved + 1, 6)) <= set(episodes)   # continued after the checkpoint to the end
     assert "done, steps per episode" in second.log()
+
+
+def test_heuristic_node_restores_the_structure_records_of_a_checkpoint(ros, tmp_path):
+    from haql_ros.service import call_service
+
+    from haql_learner import conversions as conv
+    from haql_learner.environment import IdealizedRobot
+    from haql_learner.heuristic import build_robot_heuristic
+    from haql_learner.learner import TabularLearner
+    from haql_learner.structure import StructureFromExploration
+    from haql_msgs.srv import BuildHeuristic
+
+    space, goal = geometry_from_values(GEOMETRY)
+    ck = tmp_path / "haql.npz"
+    cfg = LearnerConfig(algorithm="haql", episodes=3, max_steps=300, visit_threshold=1.0)
+    run_session(IdealizedRobot(np.random.default_rng(0), size=(2.5, 2.5)), cfg, np.random.default_rng(1),
+                space=space, goal=goal, checkpoint=ck)
+    _, _, arrays = TabularLearner.load(ck)
+    st = StructureFromExploration(space)
+    st.visits, st.moves, st.failures = arrays["visits"], arrays["moves"], arrays["failures"]
+    expected = build_robot_heuristic(st, goal, 1.0, 1)
+    assert expected.defined_cells > len(expected.goal_cells)       # a non-trivial heuristic to compare
+    geo = [a for k, v in GEOMETRY.items() for a in ("-p", f"{k}:={v}")]
+    node = ros.run("haql_learner", "heuristic", "--ros-args", "-p", f"checkpoint:={ck}", "-p", "resume:=true", *geo)
+    build = ros.wait_for_service(BuildHeuristic, "build_heuristic", timeout=60.0, watch=[node])
+    res = call_service(build, BuildHeuristic.Request(visit_threshold=1.0), ros.executor, 20.0)
+    assert res.success, res.message
+    got = conv.heuristic_from_msg(res.heuristic, space)
+    np.testing.assert_array_equal(got.policy, expected.policy)
+    np.testing.assert_array_equal(got.sketch, expected.sketch)
+
+    (tmp_path / "bad.npz").write_bytes(b"not a checkpoint")
+    bad = ros.run("haql_learner", "heuristic", "--ros-args", "-p", f"checkpoint:={tmp_path / 'bad.npz'}",
+                  "-p", "resume:=true", *geo, name="bad_heuristic")
+    assert bad.wait(60.0) == 2
+    assert "bad.npz" in bad.log() and "Traceback" not in bad.log()

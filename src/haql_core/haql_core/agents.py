@@ -17,10 +17,23 @@ from .heuristic import hal_action_values, heuristic_values
 from .rng import XorShift64Star, rng_state_from_seed
 from .structure import StructureRecord
 
-__all__ = ["ALGORITHMS", "StepwiseGridRunner", "TabularAgent", "Transition"]
+__all__ = ["ALGORITHMS", "StepwiseGridRunner", "TabularAgent", "Transition", "q_learning_update"]
 
 #: Learner names: Q-learning (Eq. (4)), HAQL (Table II), SARSA (Eq. (5)), HA-SARSA (Eq. (10) on SARSA).
 ALGORITHMS = ("q", "haql", "sarsa", "hasarsa")
+
+
+def q_learning_update(q: np.ndarray, s: int, a: int, r: float, s2: int, terminal: bool, alpha: float,
+                      gamma: float) -> float:
+    """Q-learning, Eq. (4) (the update of Table II), in place: ``Q(s,a) += α[r + γ max_a' Q(s',a') - Q(s,a)]``.
+
+    ``terminal`` drops the bootstrap term. Returns the temporal-difference error. Same floating-point
+    operations as the compiled kernels.
+    """
+    target = r if terminal else r + gamma * float(q[s2].max())
+    td = target - float(q[s, a])
+    q[s, a] += alpha * td
+    return td
 
 
 class TabularAgent:
@@ -112,19 +125,12 @@ class TabularAgent:
     ) -> None:
         """Q-learning, Eq. (4) (or SARSA, Eq. (5), with ``a2``); a terminal transition bootstraps nothing."""
         alpha, gamma = self.params.alpha, self.params.gamma
-        if terminal:
-            self.Q[s, a] += alpha * (r - self.Q[s, a])
-        elif self.on_policy:
+        if self.on_policy and not terminal:
             if a2 is None:
                 raise ValueError("SARSA needs the next action a2")
             self.Q[s, a] += alpha * (r + gamma * self.Q[s2, a2] - self.Q[s, a])
         else:
-            self.Q[s, a] += alpha * (
-                r
-                + gamma
-                * max(self.Q[s2, 0], self.Q[s2, 1], self.Q[s2, 2], self.Q[s2, 3])
-                - self.Q[s, a]
-            )
+            q_learning_update(self.Q, s, a, r, s2, terminal, alpha, gamma)
 
 
 @dataclass(frozen=True)

@@ -193,15 +193,24 @@ def hal_select_action(
     xi: float = 1.0,
     beta: float = 1.0,
     combine: str | Callable = "sum",
-) -> int:
+    return_exploratory: bool = False,
+):
     """The generic HAL action rule, Bianchi et al. (2008), Eq. (8).
 
-    With probability ``p`` (q ≤ p, q ~ U[0,1]) the action maximising ``F ⋈ ξ H^β`` (ties broken uniformly),
-    otherwise a uniformly random action. With ⋈ = sum and ξ = β = 1 this is Eq. (10) (p = 1 - ε).
+    With probability ``1 - p`` (drawn as ``u < 1 - p``, ``u ~ U[0, 1)``) a uniformly random action, otherwise
+    the action maximising ``F ⋈ ξ H^β`` (ties broken uniformly). With ⋈ = sum and ξ = β = 1 this is Eq. (10)
+    (p = 1 - ε); ``H=None`` means no heuristic (plain ε-greedy on F). This is the numpy-generator version used
+    by the robot learner; the grid kernels and :class:`haql_core.agents.TabularAgent` draw the same rule from
+    their xorshift64* stream.
+
+    Returns:
+        the action, or ``(action, exploratory)`` with ``return_exploratory``.
     """
     F = np.asarray(F, dtype=np.float64)
-    if rng.random() <= p:
-        vals = hal_action_values(F, H, xi, beta, combine)
+    if rng.random() < 1.0 - p:
+        a, explored = int(rng.integers(F.shape[-1])), True
+    else:
+        vals = F if H is None else hal_action_values(F, H, xi, beta, combine)
         best = np.flatnonzero(vals == vals.max())
-        return int(best[0] if best.size == 1 else rng.choice(best))
-    return int(rng.integers(F.shape[-1]))
+        a, explored = int(best[0] if best.size == 1 else best[rng.integers(best.size)]), False
+    return (a, explored) if return_exploratory else a

@@ -78,7 +78,7 @@ def heuristic_msg(h: RobotHeuristic, eta: float, stamp_ns: int) -> Heuristic:
     m.header.frame_id = "map"
     m.rows, m.cols = c.cells_y, c.cells_x
     m.cell_size, m.origin_x, m.origin_y = float(c.cell_size), float(c.origin_x), float(c.origin_y)
-    m.direction = h.direction.astype(np.float32).reshape(-1).tolist()
+    m.direction = h.direction.astype(np.float64).reshape(-1).tolist()
     m.iteration = h.iteration.astype(np.int32).reshape(-1).tolist()
     m.sketch = h.sketch.astype(np.uint8).reshape(-1).tobytes()
     m.eta = float(eta)

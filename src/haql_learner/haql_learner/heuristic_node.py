@@ -12,6 +12,9 @@ A thin wrapper around :class:`~haql_learner.structure.StructureFromExploration` 
 * publishes the number of steps it has recorded on ``structure/steps`` (std_msgs/UInt64) after each one: the
   learner waits until it equals the number of steps it published before calling ``build_heuristic``, so the
   heuristic is built from exactly the same records as in-process;
+* with ``resume`` it starts from the structure records (visits, moves, failures) of the learner's
+  ``checkpoint``, so a session restarted from that checkpoint (learner and heuristic node both restarted)
+  builds its heuristic from the same records as an uninterrupted run;
 * ``build_heuristic`` (haql_msgs/BuildHeuristic) builds and returns pi^H, also published latched on
   ``heuristic`` (haql_msgs/Heuristic); ``query_heuristic`` (haql_msgs/QueryHeuristic) answers pi^H(s).
 """
@@ -19,6 +22,10 @@ A thin wrapper around :class:`~haql_learner.structure.StructureFromExploration` 
 from __future__ import annotations
 
 import bisect
+import zipfile
+from pathlib import Path
+
+import numpy as np
 
 from geometry_msgs.msg import PoseWithCovarianceStamped
 from haql_ros.node_main import UsageError, main_wrapper
@@ -45,6 +52,8 @@ _PARAMS = {
     "eta": (5.0, "eta of Eq. (12), reported in the Heuristic message (the learner applies it)"),
     "pose_topic": ("mcl_pose", "pose estimate topic (geometry_msgs/PoseWithCovarianceStamped)"),
     "publish_every": (100, "publish the visit map every this many steps (0 = only on build)"),
+    "checkpoint": ("", "the learner's Q-table checkpoint (.npz); with `resume` the records start from its arrays"),
+    "resume": (False, "start from the structure records of `checkpoint` if it exists"),
 }
 
 
@@ -61,6 +70,8 @@ class HeuristicNode(Node):
         except (ParameterException, TypeError, ValueError) as exc:
             raise UsageError(f"parameter: {str(exc).splitlines()[0]}") from None
         self.structure = StructureFromExploration(self.space)
+        if self.p["resume"] and self.p["checkpoint"] and Path(self.p["checkpoint"]).exists():
+            self._restore(Path(self.p["checkpoint"]))
         self.heuristic = None
         self._stamps: list[int] = []
         self._poses: list[tuple] = []
@@ -75,6 +86,22 @@ class HeuristicNode(Node):
         self.create_subscription(LearningStep, "learning_step", self._on_step, LOSSLESS)
         self.create_service(BuildHeuristic, "build_heuristic", self._on_build)
         self.create_service(QueryHeuristic, "query_heuristic", self._on_query)
+
+    def _restore(self, path: Path) -> None:
+        from .learner import TabularLearner
+
+        try:
+            _, extra, arrays = TabularLearner.load(path)
+            st = self.structure
+            for name in ("visits", "moves", "failures"):
+                a = arrays[name]
+                if a.shape != getattr(st, name).shape:
+                    raise ValueError(f"{name} has shape {a.shape}, the state grid needs {getattr(st, name).shape}")
+                setattr(st, name, a.astype(np.int64))
+        except (OSError, EOFError, KeyError, ValueError, zipfile.BadZipFile) as exc:
+            raise UsageError(f"checkpoint {path}: {str(exc).splitlines()[0]}") from None
+        self.get_logger().info(f"structure records restored from {path} ({len(extra.get('episodes', []))} episodes, "
+                               f"{int(st.visits.sum())} visits)")
 
     def _on_pose(self, msg):
         t = conv.stamp_to_ns(msg.header.stamp)

@@ -18,9 +18,9 @@ from dataclasses import asdict, dataclass, fields
 from pathlib import Path
 
 import numpy as np
-from haql_core.heuristic import (
-    heuristic_values,  # Eq. (11)/(12), reused (not re-implemented)
-)
+from haql_core.agents import q_learning_update  # Eq. (4)
+from haql_core.heuristic import hal_select_action  # Eq. (8)/(10)
+from haql_core.heuristic import heuristic_values  # Eq. (11)/(12)
 
 __all__ = ["LearnerConfig", "TabularLearner", "heuristic_values", "q_update", "select_action"]
 
@@ -91,28 +91,14 @@ class LearnerConfig:
 
 def q_update(q: np.ndarray, s: int, a: int, r: float, s_next: int, terminal: bool, alpha: float,
              gamma: float) -> float:
-    """Q-learning update of Table II, in place: ``Q(s,a) += α[r + γ max_a' Q(s',a') - Q(s,a)]``.
-
-    Returns the temporal-difference error. ``terminal`` drops the bootstrap term.
-    """
-    target = r if terminal else r + gamma * float(q[s_next].max())
-    td = target - float(q[s, a])
-    q[s, a] += alpha * td
-    return td
+    """Eq. (4), Table II's update: :func:`haql_core.agents.q_learning_update` (returns the TD error)."""
+    return q_learning_update(q, s, a, r, s_next, terminal, alpha, gamma)
 
 
 def select_action(q_row: np.ndarray, h_row: np.ndarray | None, epsilon: float,
                   rng: np.random.Generator) -> tuple[int, bool]:
-    """Eq. (10): random action with probability ε, else ``argmax_a [Q(s,a) + H(s,a)]`` (random ties).
-
-    Returns ``(action, exploratory)``.
-    """
-    n = q_row.shape[0]
-    if rng.random() < epsilon:
-        return int(rng.integers(n)), True
-    v = q_row if h_row is None else q_row + h_row
-    best = np.flatnonzero(v == v.max())
-    return int(best[0] if best.size == 1 else best[rng.integers(best.size)]), False
+    """Eq. (10) with p = 1 - ε: :func:`haql_core.heuristic.hal_select_action`; returns ``(action, exploratory)``."""
+    return hal_select_action(q_row, h_row, rng, p=1.0 - epsilon, return_exploratory=True)
 
 
 class TabularLearner:

@@ -12,7 +12,7 @@ float32 origin_y         # metres
 
 # Per cell (row-major, index i*cols + j): direction the robot should drive, radians in the map frame
 # (0 = +x, pi/2 = +y), NaN where no heuristic is defined (cell not in the sketch or not reached).
-float32[] direction
+float64[] direction       # float64: pi must stay pi (the turn rule compares it with the sector centres)
 # Per cell: Heuristic Backpropagation iteration at which the cell was reached (0 = goal cell), -1 if never.
 int32[] iteration
 # Per cell: 1 if the cell belongs to the thresholded map sketch, else 0.
