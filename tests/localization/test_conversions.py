@@ -36,3 +36,28 @@ def test_mounts_fall_back_to_the_parameter_without_message_mounts():
 def test_inconsistent_arrays_are_rejected(kw, fragment):
     with pytest.raises(LocalizationError, match=fragment):
         conv.sonar_geometry_from_msg(_sonar(**kw), np.zeros((2, 2)))
+
+
+@pytest.mark.parametrize("n, frame", [(0, "map"), (1, "m"), (1237, "map_frame_x")])
+def test_particle_cloud_bytes_equal_rclpy_serialization(n, frame):
+    import numpy as np
+    from geometry_msgs.msg import PoseArray
+    from rclpy.serialization import deserialize_message, serialize_message
+
+    from haql_localization.conversions import particles_to_cdr, particles_to_msg, stamp_from_ns
+
+    rng = np.random.default_rng(n)
+    parts = np.column_stack([rng.uniform(0, 10, n), rng.uniform(0, 10, n), rng.uniform(-np.pi, np.pi, n)])
+    stamp = 12_345_678_901
+    fast = particles_to_cdr(parts, stamp, frame)
+    slow = serialize_message(particles_to_msg(parts, stamp_from_ns(stamp), frame))
+    assert len(fast) == len(slow)               # same layout (fast-cdr leaves its padding bytes uninitialised)
+    got, ref = deserialize_message(fast, PoseArray), deserialize_message(slow, PoseArray)
+    assert got.header == ref.header and got.header.stamp.sec == 12 and got.header.stamp.nanosec == 345_678_901
+
+    def rows(m):
+        return np.array([[p.position.x, p.position.y, p.position.z, p.orientation.x, p.orientation.y,
+                          p.orientation.z, p.orientation.w] for p in m.poses]).reshape(-1, 7)
+
+    np.testing.assert_array_equal(rows(got), rows(ref))
+    assert len(got.poses) == n

@@ -96,6 +96,7 @@ class MclNode(Node):
                 raise UsageError(str(exc)) from None
         self.mcl: MonteCarloLocalization | None = None
         self._geometry = None
+        self._geometry_key = None
         self._odom: OrderedDict[int, tuple] = OrderedDict()
         self._sonar: OrderedDict[int, SonarArray] = OrderedDict()
         self._waiting: list[tuple[int, tuple, SonarArray]] = []  # matched pairs waiting for the map
@@ -158,6 +159,10 @@ class MclNode(Node):
             self._process(stamp, odom, sonar)
 
     def _ensure_filter(self, sonar: SonarArray) -> bool:
+        key = (bytes(sonar.beam_angles), bytes(sonar.mount_x), bytes(sonar.mount_y), sonar.cone_width,
+               sonar.min_range, sonar.max_range, len(sonar.ranges))
+        if self.mcl is not None and key == self._geometry_key:
+            return True  # the same sonar description as the last message (the usual case): nothing to check
         try:
             geometry = conv.sonar_geometry_from_msg(sonar, self._mount_xy)
         except LocalizationError as exc:
@@ -169,6 +174,7 @@ class MclNode(Node):
                 and math.isclose(geometry.cone_width, self._geometry.cone_width, abs_tol=1e-6)
                 and math.isclose(geometry.max_range, self._geometry.max_range, abs_tol=1e-6)
                 and math.isclose(geometry.min_range, self._geometry.min_range, abs_tol=1e-6)):
+            self._geometry_key = key
             return True
         if self.mcl is not None:
             self.get_logger().warn("sonar geometry changed: rebuilding the filter")
@@ -181,6 +187,7 @@ class MclNode(Node):
             self.mcl = None
             return False
         self._geometry = geometry
+        self._geometry_key = key
         self.get_logger().info(f"filter built: {self._map.cols} x {self._map.rows} cells, "
                                f"{geometry.n_beams} sonars, cone {math.degrees(geometry.cone_width):.1f} deg")
         return True
@@ -202,7 +209,7 @@ class MclNode(Node):
         self.pub_pose.publish(conv.estimate_to_msg(est, t, self._frame))
         self._updates += 1
         if self._cloud_every > 0 and self._updates % self._cloud_every == 0:
-            self.pub_cloud.publish(conv.particles_to_msg(self.mcl.particles, t, self._frame))
+            self.pub_cloud.publish(conv.particles_to_cdr(self.mcl.particles, stamp, self._frame))
 
     # ---------------------------------------------------------------------------------------- services
     def _on_global(self, request, response):
