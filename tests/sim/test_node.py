@@ -16,6 +16,7 @@ from nav_msgs.msg import OccupancyGrid, Odometry
 from rcl_interfaces.srv import SetParameters
 from rclpy.parameter import Parameter
 from rosgraph_msgs.msg import Clock
+from std_srvs.srv import Trigger
 
 from haql_msgs.msg import SonarArray
 from haql_msgs.srv import ExecuteAction, ResetRobot
@@ -95,6 +96,18 @@ def test_services_and_topics(ros):
     grid = got["map"][-1]
     assert (grid.info.width, grid.info.height) == (200, 200) and grid.info.resolution == pytest.approx(0.05)
     assert sum(v == 100 for v in grid.data) > 1000 and sum(v == 0 for v in grid.data) > 30000
+
+    # republish: the same stamp and values again, nothing simulated (the next action continues unchanged)
+    n_sonar = len(got["sonar"])
+    rep = call_service(ros.wait_for_service(Trigger, "republish"), Trigger.Request(), ros.executor, 20.0)
+    assert rep.success and str(stamp) in rep.message
+    ros.wait_until(lambda: len(got["sonar"]) > n_sonar, "republished sonar", timeout=10.0)
+    again = got["sonar"][-1]
+    assert _stamp_ns(again.header.stamp) == stamp and list(again.ranges) == list(sonar.ranges)
+    nxt = act(ExecuteAction.Request.AHEAD)
+    assert nxt.step == 2 and _stamp_ns(nxt.stamp) > stamp
+    x2 = wait_stamp(_stamp_ns(nxt.stamp), ("ground_truth",))["ground_truth"].pose.pose.position.x
+    assert x2 > 5.6 and (nxt.bumped or x2 == pytest.approx(6.0, abs=1e-6))   # on from x = 5.5
 
     bad = act(9)
     assert not bad.success and "unknown action" in bad.message

@@ -28,7 +28,7 @@ from rclpy.exceptions import ParameterException
 from rclpy.executors import SingleThreadedExecutor
 from rclpy.node import Node
 from std_msgs.msg import UInt64
-from std_srvs.srv import Empty
+from std_srvs.srv import Empty, Trigger
 
 from haql_msgs.msg import EpisodeSummary, LearningStep
 from haql_msgs.srv import BuildHeuristic, ExecuteAction, ResetRobot
@@ -72,6 +72,7 @@ class GraphEnvironment:
         self._first_reset = True
         self.execute = ServiceCaller(node, ExecuteAction, "execute_action", executor, timeout)
         self.reset_srv = ServiceCaller(node, ResetRobot, "reset", executor, timeout)
+        self.republish = ServiceCaller(node, Trigger, "republish", executor, timeout)
         self.relocalize = ServiceCaller(node, Empty, relocalize, executor, timeout) if relocalize else None
         self.pose_topic = pose_topic
         self.last_stamp_ns = 0
@@ -87,6 +88,7 @@ class GraphEnvironment:
         try:
             self.execute.wait_ready()
             self.reset_srv.wait_ready()
+            self.republish.wait_ready()
             if self.relocalize is not None:
                 self.relocalize.wait_ready()
             wait_for_publishers(self.sub_pose, self.executor, 1, self.timeout)
@@ -126,17 +128,17 @@ class GraphEnvironment:
         res = self._call(self.reset_srv, ResetRobot.Request(random_pose=True))
         if self._first_reset:
             # Start-up race: the localization node may not be matched with the simulator's topics yet when
-            # the first reset publishes. Then re-place the robot at the same pose (no new random draw) and
-            # re-initialise again; later resets never need this.
+            # the first reset publishes. Then ask the simulator to publish the same data again (same stamp,
+            # nothing simulated or drawn, so the run stays identical to the in-process driver); the mcl node
+            # skips a pair it has processed already. Later resets never need this.
             self._first_reset = False
-            for _ in range(5):
-                obs = self._wait_stamp(conv.stamp_to_ns(res.stamp), False, timeout=3.0)
+            for _ in range(10):
+                obs = self._wait_stamp(conv.stamp_to_ns(res.stamp), False, timeout=2.0)
                 if obs is not None:
                     return obs
-                self.node.get_logger().warning("no estimate for the first reset yet; re-sending it at the same pose")
-                if self.relocalize is not None:
-                    self._call(self.relocalize, Empty.Request())
-                res = self._call(self.reset_srv, ResetRobot.Request(random_pose=False, pose=res.pose))
+                self.node.get_logger().warning("no estimate for the first reset yet; asking the simulator to "
+                                               "republish it")
+                self._call(self.republish, Trigger.Request())
         return self._wait_stamp(conv.stamp_to_ns(res.stamp), False)
 
     def step(self, action: int) -> Observation:

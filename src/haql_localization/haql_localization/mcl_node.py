@@ -1,6 +1,7 @@
 """ROS 2 node ``mcl``: a thin nav2_amcl-style wrapper around :class:`haql_localization.core.MonteCarloLocalization`.
 
-Subscribes ``odom`` (nav_msgs/Odometry) and ``sonar`` (haql_msgs/SonarArray), matched by header stamp; the map
+Subscribes ``odom`` (nav_msgs/Odometry) and ``sonar`` (haql_msgs/SonarArray), matched by header stamp (a pair
+with the stamp of the last processed one is a repeat and is skipped); the map
 comes from the ``map`` topic (transient local) or the ``map_yaml`` parameter. Publishes ``mcl_pose``
 (geometry_msgs/PoseWithCovarianceStamped, one per sensor update, stamped with the sensor stamp) and
 ``particle_cloud`` (geometry_msgs/PoseArray, every ``particle_cloud_every`` updates). Services
@@ -193,6 +194,8 @@ class MclNode(Node):
         return True
 
     def _process(self, stamp: int, odom, sonar: SonarArray) -> None:
+        if self._last is not None and stamp == self._last[0]:
+            return  # the same pair again (the simulator's republish): it was used already
         if not self._ensure_filter(sonar):
             return
         ranges = np.asarray(sonar.ranges, dtype=np.float64)

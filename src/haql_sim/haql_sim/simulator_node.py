@@ -1,6 +1,7 @@
 """ROS 2 node ``simulator``: a thin wrapper around :class:`haql_sim.core.Simulator`.
 
-Services ``execute_action`` (haql_msgs/srv/ExecuteAction) and ``reset`` (haql_msgs/srv/ResetRobot); topics
+Services ``execute_action`` (haql_msgs/srv/ExecuteAction), ``reset`` (haql_msgs/srv/ResetRobot) and ``republish``
+(std_srvs/Trigger: the last sensor data again, same stamp, nothing simulated or drawn); topics
 ``sonar``, ``odom``, ``ground_truth``, ``clock`` (all messages of one action carry the stamp that
 ``execute_action`` returns) and ``map`` (transient local). Parameters = the fields of
 :class:`haql_sim.core.SimConfig`. Reference: ``src/haql_sim/README.md``.
@@ -22,6 +23,7 @@ from rcl_interfaces.msg import (
 from rclpy.exceptions import ParameterException
 from rclpy.node import Node
 from rosgraph_msgs.msg import Clock
+from std_srvs.srv import Trigger
 
 from haql_msgs.msg import SonarArray
 from haql_msgs.srv import ExecuteAction, ResetRobot
@@ -73,6 +75,7 @@ class SimulatorNode(Node):
         self.pub_map = self.create_publisher(OccupancyGrid, "map", LATCHED)
         self.create_service(ExecuteAction, "execute_action", self._on_execute)
         self.create_service(ResetRobot, "reset", self._on_reset)
+        self.create_service(Trigger, "republish", self._on_republish)
         first = self.sim.reset()
         self.pub_map.publish(conv.occupancy_grid_msg(self.sim.map, conv.stamp_from_ns(first.time_ns)))
         self._publish(first)
@@ -117,9 +120,17 @@ class SimulatorNode(Node):
         response.pose = conv.pose2d_to_msg(result.true_pose)
         return response
 
+    def _on_republish(self, request, response):
+        """Publish the last sensor data again (same stamp and values; no simulation, no random draw)."""
+        stamp = self._publish(self._last)
+        response.success = True
+        response.message = f"republished stamp {conv.stamp_to_ns(stamp)} ns"
+        return response
+
     # ------------------------------------------------------------------------------------- helpers
     def _publish(self, result: ActionResult):
         """Publish clock, sonar, odom and ground truth of one action with one stamp; return the stamp."""
+        self._last = result
         stamp = conv.stamp_from_ns(result.time_ns)
         sim = self.sim
         self.pub_clock.publish(conv.clock_msg(stamp))
