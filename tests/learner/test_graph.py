@@ -199,6 +199,8 @@ def test_heuristic_node_restores_the_structure_records_of_a_checkpoint(ros, tmp_
     geo = [a for k, v in GEOMETRY.items() for a in ("-p", f"{k}:={v}")]
     node = ros.run("haql_learner", "heuristic", "--ros-args", "-p", f"checkpoint:={ck}", "-p", "resume:=true", *geo)
     build = ros.wait_for_service(BuildHeuristic, "build_heuristic", timeout=60.0, watch=[node])
+    early = call_service(build, BuildHeuristic.Request(visit_threshold=1.0, expected_steps=3), ros.executor, 20.0)
+    assert not early.success and early.recorded_steps == 0 and "0 of 3" in early.message  # nothing built yet
     res = call_service(build, BuildHeuristic.Request(visit_threshold=1.0), ros.executor, 20.0)
     assert res.success, res.message
     got = conv.heuristic_from_msg(res.heuristic, space)

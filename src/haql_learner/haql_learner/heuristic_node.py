@@ -9,9 +9,9 @@ A thin wrapper around :class:`~haql_learner.structure.StructureFromExploration` 
   failure record;
 * publishes the visit map (``structure/visits``) every ``publish_every`` steps and the thresholded sketch
   (``structure/sketch``) as nav_msgs/OccupancyGrid (scaled 0-100, for Foxglove/RViz);
-* publishes the number of steps it has recorded on ``structure/steps`` (std_msgs/UInt64) after each one: the
-  learner waits until it equals the number of steps it published before calling ``build_heuristic``, so the
-  heuristic is built from exactly the same records as in-process;
+* ``build_heuristic`` requests carry the number of steps the learner has published (``expected_steps``); until
+  the node has recorded that many it builds nothing and answers ``recorded_steps`` (the learner asks again),
+  so the heuristic is built from exactly the same records as in-process;
 * with ``resume`` it starts from the structure records (visits, moves, failures) of the learner's
   ``checkpoint``, so a session restarted from that checkpoint (learner and heuristic node both restarted)
   builds its heuristic from the same records as an uninterrupted run;
@@ -29,12 +29,11 @@ import numpy as np
 
 from geometry_msgs.msg import PoseWithCovarianceStamped
 from haql_ros.node_main import UsageError, main_wrapper
-from haql_ros.qos import LATCHED, LOSSLESS, RELIABLE
+from haql_ros.qos import LATCHED, LOSSLESS
 from nav_msgs.msg import OccupancyGrid
 from rcl_interfaces.msg import ParameterDescriptor
 from rclpy.exceptions import ParameterException
 from rclpy.node import Node
-from std_msgs.msg import UInt64
 
 from haql_msgs.msg import Heuristic, LearningStep
 from haql_msgs.srv import BuildHeuristic, QueryHeuristic
@@ -81,7 +80,6 @@ class HeuristicNode(Node):
         self.pub_visits = self.create_publisher(OccupancyGrid, "structure/visits", LATCHED)
         self.pub_sketch = self.create_publisher(OccupancyGrid, "structure/sketch", LATCHED)
         self.pub_heuristic = self.create_publisher(Heuristic, "heuristic", LATCHED)
-        self.pub_count = self.create_publisher(UInt64, "structure/steps", RELIABLE)
         self.create_subscription(PoseWithCovarianceStamped, self.p["pose_topic"], self._on_pose, LOSSLESS)
         self.create_subscription(LearningStep, "learning_step", self._on_step, LOSSLESS)
         self.create_service(BuildHeuristic, "build_heuristic", self._on_build)
@@ -127,12 +125,16 @@ class HeuristicNode(Node):
         self.structure.observe(e.x, e.y, self._theta, translation, bool(msg.bumped))
         self._theta = e.theta
         self._steps += 1
-        self.pub_count.publish(UInt64(data=self._steps))
         n = int(self.p["publish_every"])
         if n > 0 and self._steps % n == 0:
             self.pub_visits.publish(conv.grid_msg(self.structure.visits, self.space, t))
 
     def _on_build(self, request, response):
+        response.recorded_steps = self._steps
+        if self._steps < int(request.expected_steps):
+            response.success = False
+            response.message = f"recorded {self._steps} of {request.expected_steps} steps so far"
+            return response
         thr = float(request.visit_threshold) if request.visit_threshold > 0 else float(self.p["visit_threshold"])
         h = build_robot_heuristic(self.structure, self.goal, thr, int(self.p["min_moves"]))
         self.heuristic = h

@@ -3,10 +3,10 @@
 A thin wrapper: :func:`haql_learner.session.run_session` (the same loop as the in-process driver) runs
 against :class:`GraphEnvironment`, which implements reset/step with the simulator's services and waits for
 the ``mcl_pose`` whose stamp equals the stamp the simulator answered (never an older one), plus the
-``ground_truth`` with that stamp (recorded, never used for learning). For HAQL it waits until the heuristic
-node has recorded every published step (``structure/steps``) before calling ``build_heuristic``.
-Every wait spins the node's executor
-with ``spin_once`` and ends the run with a one-line error after ``timeout`` seconds.
+``ground_truth`` with that stamp (recorded, never used for learning). For HAQL it calls ``build_heuristic``
+with the number of steps it has published and asks again until the heuristic node has recorded them all.
+Every wait spins the node's executor with ``spin_once`` and ends the run with a one-line error after
+``timeout`` seconds.
 
 Reference page: ``src/haql_learner/README.md`` (parameters, topics, services).
 """
@@ -18,7 +18,7 @@ import time
 
 import numpy as np
 from geometry_msgs.msg import PoseWithCovarianceStamped
-from haql_ros.graph import GraphTimeout, wait_for_publishers, wait_for_subscribers, wait_until
+from haql_ros.graph import GraphTimeout, wait_for_publishers, wait_for_subscribers
 from haql_ros.node_main import FatalError, UsageError, main_wrapper
 from haql_ros.qos import LOSSLESS, RELIABLE
 from haql_ros.service import ServiceCaller, ServiceTimeout
@@ -27,7 +27,6 @@ from rcl_interfaces.msg import ParameterDescriptor
 from rclpy.exceptions import ParameterException
 from rclpy.executors import SingleThreadedExecutor
 from rclpy.node import Node
-from std_msgs.msg import UInt64
 from std_srvs.srv import Empty, Trigger
 
 from haql_msgs.msg import EpisodeSummary, LearningStep
@@ -172,12 +171,7 @@ class LearnerNode(Node):
         self.env = GraphEnvironment(self, self.executor_, self.p["pose_topic"], self.p["truth_topic"],
                                     self.p["relocalize_service"], float(self.p["timeout"]))
         self._published = 0
-        self._recorded = 0
-        self.create_subscription(UInt64, "structure/steps", self._on_recorded, LOSSLESS)
         self.build = ServiceCaller(self, BuildHeuristic, "build_heuristic", self.executor_, float(self.p["timeout"]))
-
-    def _on_recorded(self, msg):
-        self._recorded = max(self._recorded, int(msg.data))
 
     def _publish_step(self, r):
         self.pub_step.publish(conv.step_msg(r))
@@ -187,9 +181,16 @@ class LearnerNode(Node):
         try:
             self.build.wait_ready()
             # The heuristic node must have recorded every step published so far (no race with the request).
-            wait_until(lambda: self._recorded >= self._published, self.executor_, float(self.p["timeout"]),
-                       f"the heuristic node to record {self._published} steps (structure/steps)")
-            res = self.build(BuildHeuristic.Request(visit_threshold=float(self.config.visit_threshold)))
+            request = BuildHeuristic.Request(visit_threshold=float(self.config.visit_threshold),
+                                             expected_steps=self._published)
+            deadline = time.monotonic() + float(self.p["timeout"])
+            res = self.build(request)
+            while res.recorded_steps < self._published:
+                if time.monotonic() > deadline:
+                    raise FatalError(f"the heuristic node recorded {res.recorded_steps} of {self._published} steps "
+                                     f"within {self.p['timeout']:g} s")
+                self.executor_.spin_once(timeout_sec=0.02)
+                res = self.build(request)
         except (ServiceTimeout, GraphTimeout) as exc:
             raise FatalError(f"{exc} (is the heuristic node running?)") from None
         if not res.success:
