@@ -2,8 +2,8 @@
 
 A thin wrapper: :func:`haql_learner.session.run_session` (the same loop as the in-process driver) runs
 against :class:`GraphEnvironment`, which implements reset/step with the simulator's services and waits for
-the ``mcl_pose`` whose stamp equals the stamp the simulator answered (never an older one), plus the
-``ground_truth`` with that stamp (recorded, never used for learning). For HAQL it calls ``build_heuristic``
+the ``mcl_pose`` whose stamp equals the stamp the simulator answered (never an older one); the ground truth
+(recorded, never used for learning) comes with the simulator's answer. For HAQL it calls ``build_heuristic``
 with the number of steps it has published and asks again until the heuristic node has recorded them all.
 Every wait spins the node's executor with ``spin_once`` and ends the run with a one-line error after
 ``timeout`` seconds.
@@ -22,7 +22,6 @@ from haql_ros.graph import GraphTimeout, wait_for_publishers, wait_for_subscribe
 from haql_ros.node_main import FatalError, UsageError, main_wrapper
 from haql_ros.qos import LOSSLESS, RELIABLE
 from haql_ros.service import ServiceCaller, ServiceTimeout
-from nav_msgs.msg import Odometry
 from rcl_interfaces.msg import ParameterDescriptor
 from rclpy.exceptions import ParameterException
 from rclpy.executors import SingleThreadedExecutor
@@ -46,7 +45,6 @@ _EXTRA = {
     "checkpoint": ("", "Q-table checkpoint (.npz) written after every episode; empty = none"),
     "resume": (False, "continue the session from `checkpoint` if it exists"),
     "pose_topic": ("mcl_pose", "localization estimate topic (geometry_msgs/PoseWithCovarianceStamped)"),
-    "truth_topic": ("ground_truth", "ground-truth topic (nav_msgs/Odometry), analysis only"),
     "relocalize_service": ("reinitialize_global_localization",
                            "std_srvs/Empty service re-initialising the localization "
                            "globally before every reset; empty = none"),
@@ -60,14 +58,11 @@ _EXTRA = {
 class GraphEnvironment:
     """RobotEnvironment over the ROS graph (simulator services + localization topic)."""
 
-    def __init__(self, node: Node, executor, pose_topic: str, truth_topic: str, relocalize: str,
-                 timeout: float):
+    def __init__(self, node: Node, executor, pose_topic: str, relocalize: str, timeout: float):
         """Create clients and subscriptions on ``node`` (spun by ``executor``)."""
         self.node, self.executor, self.timeout = node, executor, timeout
         self._poses: dict[int, tuple] = {}
-        self._truth: dict[int, tuple] = {}
         self.sub_pose = node.create_subscription(PoseWithCovarianceStamped, pose_topic, self._on_pose, LOSSLESS)
-        self.sub_truth = node.create_subscription(Odometry, truth_topic, self._on_truth, LOSSLESS)
         self._first_reset = True
         self.execute = ServiceCaller(node, ExecuteAction, "execute_action", executor, timeout)
         self.reset_srv = ServiceCaller(node, ResetRobot, "reset", executor, timeout)
@@ -79,9 +74,6 @@ class GraphEnvironment:
     def _on_pose(self, msg):
         self._poses[conv.stamp_to_ns(msg.header.stamp)] = conv.pose_from_msg(msg)
 
-    def _on_truth(self, msg):
-        self._truth[conv.stamp_to_ns(msg.header.stamp)] = conv.pose_from_msg(msg)
-
     def wait_ready(self) -> None:
         """Wait for the simulator services (and the relocalization service)."""
         try:
@@ -91,25 +83,24 @@ class GraphEnvironment:
             if self.relocalize is not None:
                 self.relocalize.wait_ready()
             wait_for_publishers(self.sub_pose, self.executor, 1, self.timeout)
-            wait_for_publishers(self.sub_truth, self.executor, 1, self.timeout)
         except (ServiceTimeout, GraphTimeout) as exc:
             raise FatalError(f"{exc} (are the simulator and mcl nodes running?)") from None
 
-    def _wait_stamp(self, stamp_ns: int, bumped: bool, timeout: float | None = None) -> Observation | None:
+    def _wait_stamp(self, stamp_ns: int, truth, bumped: bool, timeout: float | None = None) -> Observation | None:
         deadline = time.monotonic() + (self.timeout if timeout is None else timeout)
-        while stamp_ns not in self._poses or stamp_ns not in self._truth:
+        while stamp_ns not in self._poses:
             if time.monotonic() > deadline:
                 if timeout is not None:
                     return None
-                what = self.pose_topic if stamp_ns not in self._poses else "ground_truth"
-                raise FatalError(f"no {what} message with stamp {stamp_ns / 1e9:.3f} s within {self.timeout:g} s")
+                raise FatalError(f"no {self.pose_topic} message with stamp {stamp_ns / 1e9:.3f} s "
+                                 f"within {self.timeout:g} s")
             self.executor.spin_once(timeout_sec=0.05)
-        est, tru = self._poses.pop(stamp_ns), self._truth.pop(stamp_ns)
-        for d in (self._poses, self._truth):  # anything older is stale for good
-            for k in [k for k in d if k < stamp_ns]:
-                del d[k]
+        est = self._poses.pop(stamp_ns)
+        for k in [k for k in self._poses if k < stamp_ns]:  # anything older is stale for good
+            del self._poses[k]
         self.last_stamp_ns = stamp_ns
-        return Observation(estimate=est, truth=tru, bumped=bumped, stamp_ns=stamp_ns)
+        return Observation(estimate=est, truth=(float(truth.x), float(truth.y), float(truth.theta)), bumped=bumped,
+                           stamp_ns=stamp_ns)
 
     def _call(self, caller, req):
         try:
@@ -132,18 +123,18 @@ class GraphEnvironment:
             # skips a pair it has processed already. Later resets never need this.
             self._first_reset = False
             for _ in range(10):
-                obs = self._wait_stamp(conv.stamp_to_ns(res.stamp), False, timeout=2.0)
+                obs = self._wait_stamp(conv.stamp_to_ns(res.stamp), res.pose, False, timeout=2.0)
                 if obs is not None:
                     return obs
                 self.node.get_logger().warning("no estimate for the first reset yet; asking the simulator to "
                                                "republish it")
                 self._call(self.republish, Trigger.Request())
-        return self._wait_stamp(conv.stamp_to_ns(res.stamp), False)
+        return self._wait_stamp(conv.stamp_to_ns(res.stamp), res.pose, False)
 
     def step(self, action: int) -> Observation:
         """execute_action, then wait for the estimate whose stamp equals the answered stamp."""
         res = self._call(self.execute, ExecuteAction.Request(action=int(action)))
-        return self._wait_stamp(conv.stamp_to_ns(res.stamp), bool(res.bumped))
+        return self._wait_stamp(conv.stamp_to_ns(res.stamp), res.true_pose, bool(res.bumped))
 
 
 class LearnerNode(Node):
@@ -168,8 +159,8 @@ class LearnerNode(Node):
         self.pub_episode = self.create_publisher(EpisodeSummary, "episode_summary", RELIABLE)
         self.executor_ = SingleThreadedExecutor(context=self.context)
         self.executor_.add_node(self)
-        self.env = GraphEnvironment(self, self.executor_, self.p["pose_topic"], self.p["truth_topic"],
-                                    self.p["relocalize_service"], float(self.p["timeout"]))
+        self.env = GraphEnvironment(self, self.executor_, self.p["pose_topic"], self.p["relocalize_service"],
+                                    float(self.p["timeout"]))
         self._published = 0
         self.build = ServiceCaller(self, BuildHeuristic, "build_heuristic", self.executor_, float(self.p["timeout"]))
 

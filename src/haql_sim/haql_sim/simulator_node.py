@@ -106,6 +106,7 @@ class SimulatorNode(Node):
         response.bumped = result.bumped
         response.step = result.step
         response.stamp = stamp
+        response.true_pose = conv.pose2d_to_msg(result.true_pose)
         return response
 
     def _on_reset(self, request, response):
