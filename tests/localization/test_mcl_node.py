@@ -78,7 +78,7 @@ def test_poses_follow_ground_truth_with_the_sensor_stamps(ros):
     for _ in range(20):
         stamp = _ns(res.stamp)
         try:
-            ros.wait_until(lambda: any(_ns(m.header.stamp) == stamp for m in poses), "first mcl_pose",
+            ros.wait_until(lambda s=stamp: any(_ns(m.header.stamp) == s for m in poses), "first mcl_pose",
                            timeout=10.0, watch=[mcl])
             break
         except HarnessError as exc:

@@ -166,7 +166,8 @@ def test_random_reset_never_in_collision():
             p = s.reset().true_pose
             assert s.map.is_free(p.x, p.y)
             w.place(p.x, p.y, p.theta)
-            gaps = [q[8] for wall in w.wall_ids for q in pb.getClosestPoints(w.robot_id, wall, 0.2, physicsClientId=w.client)]
+            gaps = [q[8] for wall in w.wall_ids
+                    for q in pb.getClosestPoints(w.robot_id, wall, 0.2, physicsClientId=w.client)]
             assert not gaps or min(gaps) >= s.config.reset_clearance - 1e-6, (seed, p)
             assert w.clearance_at(p.x, p.y) >= need
 

@@ -155,7 +155,8 @@ def test_arena_goal_is_reachable_with_clearance_and_layout_is_asymmetric():
     assert not m.is_free(0.5 + 9.0 * t, 0.5 + 9.0 * t).all()
     # no rotation or mirror symmetry of the square room survives the interior walls
     occ = m.occupied
-    for sym in (np.rot90(occ, 1), np.rot90(occ, 2), np.rot90(occ, 3), occ[::-1], occ[:, ::-1], occ.T, np.rot90(occ.T, 2)):
+    for sym in (np.rot90(occ, 1), np.rot90(occ, 2), np.rot90(occ, 3), occ[::-1], occ[:, ::-1], occ.T,
+                np.rot90(occ.T, 2)):
         assert (sym != occ).sum() > 500
 
 

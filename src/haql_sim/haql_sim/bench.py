@@ -75,7 +75,8 @@ def bench_node(actions: int, seed: int) -> dict:
                 proc.wait(timeout=10)
             except subprocess.TimeoutExpired:
                 proc.kill()
-    return {"backend": "kinematic", "query_engine": "boxes", "actions": actions, "node_round_trips_per_s": actions / wall}
+    return {"backend": "kinematic", "query_engine": "boxes", "actions": actions,
+            "node_round_trips_per_s": actions / wall}
 
 
 def main(argv=None) -> int:
@@ -108,7 +109,8 @@ def main(argv=None) -> int:
             print(f"node execute_action round trips  {r['node_round_trips_per_s']:9.0f} /s  ({r['actions']} calls)")
         else:
             print(f"{r['backend']:9s} {r['query_engine']:8s} {r['actions_per_s']:9.0f} actions/s  "
-                  f"real-time x{r['real_time_factor']:9.0f}  bumps {100 * r['bump_rate']:4.1f}%  ({r['actions']} actions)")
+                  f"real-time x{r['real_time_factor']:9.0f}  bumps {100 * r['bump_rate']:4.1f}%  "
+                  f"({r['actions']} actions)")
     return 0
 
 

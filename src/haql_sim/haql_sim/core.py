@@ -347,7 +347,8 @@ class Simulator:
         try:
             act = MacroAction(int(action))
         except (ValueError, TypeError):
-            raise SimError(f"unknown action code {action!r} (expected 0..3: AHEAD, BACK, TURN_LEFT, TURN_RIGHT)") from None
+            raise SimError(f"unknown action code {action!r} "
+                           "(expected 0..3: AHEAD, BACK, TURN_LEFT, TURN_RIGHT)") from None
         if not self._has_pose:
             self.reset()
         before = self._true

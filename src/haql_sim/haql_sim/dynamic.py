@@ -87,8 +87,8 @@ class DynamicDrive:
         v, steps, bumped = 0.0, 0, False
         max_steps = int(_MAX_ACTION_TIME / self.dt)
         while steps < max_steps:
-            l, r = self._enc_prev
-            dl, dr = (l - l0) * robot.WHEEL_RADIUS, (r - r0) * robot.WHEEL_RADIUS
+            left, right = self._enc_prev
+            dl, dr = (left - l0) * robot.WHEEL_RADIUS, (right - r0) * robot.WHEEL_RADIUS
             progress = sign * ((dl + dr) / 2 if linear else (dr - dl) / robot.WHEEL_SEPARATION)
             remaining = target - progress
             if remaining <= 1e-4:
@@ -114,10 +114,10 @@ class DynamicDrive:
 
     def _integrate_encoders(self) -> None:
         """Advance the encoder dead-reckoning pose by the wheel rotation of the last physics step."""
-        l, r = self._wheels()
-        dl = (l - self._enc_prev[0]) * robot.WHEEL_RADIUS
-        dr = (r - self._enc_prev[1]) * robot.WHEEL_RADIUS
-        self._enc_prev = (l, r)
+        left, right = self._wheels()
+        dl = (left - self._enc_prev[0]) * robot.WHEEL_RADIUS
+        dr = (right - self._enc_prev[1]) * robot.WHEEL_RADIUS
+        self._enc_prev = (left, right)
         ds, dth = 0.5 * (dl + dr), (dr - dl) / robot.WHEEL_SEPARATION
         h = self._enc[2] + 0.5 * dth
         self._enc[0] += ds * math.cos(h)

@@ -33,7 +33,8 @@ def ray_box_fractions(starts: np.ndarray, ends: np.ndarray, boxes: np.ndarray) -
     """Fraction along each 2-D ray ``starts[k] -> ends[k]`` of its first entry into any box (1.0 if none).
 
     Args:
-        starts, ends: float64[n, 2] ray end points.
+        starts: float64[n, 2] ray start points.
+        ends: float64[n, 2] ray end points.
         boxes: float64[m, 4] boxes ``(x_min, y_min, x_max, y_max)``.
 
     A ray that starts inside a box does not hit that box (as in Bullet's ray test).
@@ -96,7 +97,9 @@ def sonar_cone_ranges(
     """Exact (noise-free) range of each sonar cone: the shortest of its rays, ``max_range`` if no echo.
 
     Args:
-        x, y, theta: robot pose in the map frame.
+        x: robot x in the map frame, m.
+        y: robot y in the map frame, m.
+        theta: robot heading in the map frame, rad.
         starts_local: float64[n, 2] ray origins (sonar mounts) in the robot frame, cone by cone.
         dirs_local: float64[n, 2] unit ray directions in the robot frame.
         rays_per_cone: rays per cone (``n = cones * rays_per_cone``).
@@ -140,8 +143,9 @@ def apply_sonar_noise(
     ranges: np.ndarray, normals: np.ndarray, uniforms: np.ndarray, noise_std: float, dropout_prob: float,
     min_range: float, max_range: float,
 ) -> np.ndarray:
-    """Sonar readings from exact ranges: echoes get Gaussian noise and are clipped to the range limits;
-    no echo, or a dropout (``uniforms < dropout_prob``), reads ``max_range``.
+    """Sonar readings from exact ranges (Gaussian noise on echoes, clipped to the range limits).
+
+    No echo, or a dropout (``uniforms < dropout_prob``), reads ``max_range``.
 
     ``normals`` and ``uniforms`` are standard-normal and U(0, 1) draws, one per sonar.
     """
@@ -186,8 +190,11 @@ def footprint_hits_boxes(x: float, y: float, theta: float, half_length: float, h
 
 
 def footprint_hits_boxes_numpy(x, y, theta, half_length, half_width, boxes) -> bool:
-    """Plain-numpy reference of :func:`footprint_hits_boxes`: exact polygon overlap via shapely-free SAT on
-    the corner points (project both shapes' corners on the 4 candidate axes)."""
+    """Plain-numpy reference of :func:`footprint_hits_boxes`.
+
+    Exact polygon overlap via shapely-free SAT on the corner points (both shapes' corners projected on the
+    4 candidate axes).
+    """
     c, s = math.cos(theta), math.sin(theta)
     corners = np.array([[x + c * a - s * b, y + s * a + c * b]
                         for a in (-half_length, half_length) for b in (-half_width, half_width)])
