@@ -28,6 +28,7 @@ setup(
             "haql-robot = haql_learner.driver:entry",
             "haql-analyze = haql_learner.analysis:entry",
             "haql-main = haql_learner.main_job:main",
+            "haql-robot-bench = haql_learner.bench:main",
         ],
     },
 )

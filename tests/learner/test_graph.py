@@ -212,3 +212,17 @@ def test_heuristic_node_restores_the_structure_records_of_a_checkpoint(ros, tmp_
                   "-p", "resume:=true", *geo, name="bad_heuristic")
     assert bad.wait(60.0) == 2
     assert "bad.npz" in bad.log() and "Traceback" not in bad.log()
+
+
+def test_robot_bench_reports_both_rates_for_the_same_run(tmp_path, capsys):
+    from haql_learner.bench import main
+
+    out = tmp_path / "bench.json"
+    assert main(["--episodes", "2", "--max-steps", "40", "--particles", "2000", "--out", str(out)]) == 0
+    import json
+
+    r = json.loads(out.read_text())
+    assert r["same_steps"] and r["graph"]["steps"] == r["in_process"]["steps"]
+    assert r["graph"]["actions"] == sum(r["graph"]["steps"]) and r["graph"]["actions_per_s"] > 0
+    assert r["ratio"] == r["graph"]["actions_per_s"] / r["in_process"]["actions_per_s"]
+    assert "ratio graph / in-process" in capsys.readouterr().out

@@ -1,0 +1,129 @@
+"""``haql-robot-bench``: closed-loop actions/s of the node graph next to the in-process driver, same seed.
+
+Runs one session twice with the same seed, map and parameters:
+
+1. in-process (:class:`~haql_learner.simulated.SimulatedRobot`: the simulator and MCL cores, no ROS), timed from
+   the first reset to the end of the session;
+2. through the node graph (``haql-launch``: simulator, mcl, heuristic, learner, recorder as separate
+   processes), timed from the recorder's receive times of the first and the last ``learning_step`` in the bag
+   (start-up excluded).
+
+Prints both rates, their ratio (issue 7's goal: >= 0.7; its floor: >= 200 actions/s through the graph) and
+whether the two runs took the same number of steps in every episode (they must: the drivers are equivalent).
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import sys
+import tempfile
+import time
+from pathlib import Path
+
+import numpy as np
+
+__all__ = ["graph_rate", "in_process_rate", "main"]
+
+
+def in_process_rate(algorithm: str, episodes: int, max_steps: int, seed: int, particles: int, map_yaml: str,
+                    geometry: dict) -> dict:
+    """One in-process session; returns steps per episode, actions and wall seconds."""
+    from .driver import session_seeds
+    from .learner import LearnerConfig
+    from .session import run_session
+    from .simulated import SimulatedRobot, SimulatedRobotConfig
+    from .state import geometry_from_values
+
+    lss, sim_seed, mcl_seed = session_seeds(seed, 0)
+    env = SimulatedRobot(SimulatedRobotConfig(sim_seed=sim_seed, mcl_seed=mcl_seed, particles=particles,
+                                              map_yaml=map_yaml))
+    space, goal = geometry_from_values(geometry)
+    cfg = LearnerConfig(algorithm=algorithm, episodes=episodes, max_steps=max_steps)
+    try:
+        t0 = time.perf_counter()
+        res = run_session(env, cfg, np.random.default_rng(lss), space=space, goal=goal)
+        wall = time.perf_counter() - t0
+    finally:
+        env.close()
+    n = int(res.steps.sum())
+    return {"steps": res.steps.tolist(), "actions": n, "seconds": wall, "actions_per_s": n / wall}
+
+
+def graph_rate(bag: Path) -> dict:
+    """Steps per episode and actions/s between the first and last learning_step of a graph-run bag."""
+    from mcap.reader import make_reader
+
+    times = []
+    with open(bag, "rb") as f:
+        for _, channel, message in make_reader(f).iter_messages(topics=["/learning_step"]):
+            times.append(message.log_time)
+    from .bag import load_bag
+    from .metrics import steps_matrix
+
+    data = load_bag(bag)
+    algs = sorted({e["algorithm"] for e in data.episodes})
+    _, m = steps_matrix(data.episodes, algs[0])
+    if len(times) < 2:
+        raise ValueError(f"{bag}: fewer than 2 learning_step messages")
+    span = (max(times) - min(times)) / 1e9
+    n = len(times)
+    return {"steps": [int(v) for v in m[0]], "actions": n, "seconds": span, "actions_per_s": (n - 1) / span}
+
+
+def main(argv=None) -> int:
+    """Console entry point ``haql-robot-bench``."""
+    from .main_job import DEMO_GEOMETRY, DEMO_MAP
+
+    p = argparse.ArgumentParser(prog="haql-robot-bench", description=__doc__.splitlines()[0])
+    p.add_argument("--algorithm", choices=("q", "haql"), default="q")
+    p.add_argument("--episodes", type=int, default=3)
+    p.add_argument("--max-steps", type=int, default=1500, help="step cap per episode")
+    p.add_argument("--seed", type=int, default=0)
+    p.add_argument("--particles", type=int, default=10000)
+    p.add_argument("--arena", choices=("demo", "paper"), default="demo",
+                   help="demo: the 5 m demo room (default); paper: haql_sim's 10 m arena")
+    p.add_argument("--out", type=Path, default=None, help="write the figures as JSON here")
+    a = p.parse_args(argv)
+    if a.episodes < 1 or a.max_steps < 1:
+        print("haql-robot-bench: error: --episodes and --max-steps must be >= 1", file=sys.stderr)
+        return 2
+    from .launcher import main as launch
+    from .state import GEOMETRY_PARAMETERS
+
+    geometry = {k: v for k, (v, _) in GEOMETRY_PARAMETERS.items()}
+    map_yaml, extra = "", []
+    if a.arena == "demo":
+        map_yaml = str(DEMO_MAP)
+        geometry.update(DEMO_GEOMETRY)
+        extra = ["--map", map_yaml] + [x for k, v in DEMO_GEOMETRY.items() for x in ("--geometry", f"{k}={v}")]
+    print(f"in-process: {a.algorithm}, {a.episodes} episodes, cap {a.max_steps}, seed {a.seed}, "
+          f"{a.particles} particles, {a.arena} arena", flush=True)
+    mine = in_process_rate(a.algorithm, a.episodes, a.max_steps, a.seed, a.particles, map_yaml, geometry)
+    print(f"in-process: {mine['actions']} actions in {mine['seconds']:.1f} s = {mine['actions_per_s']:.0f} actions/s",
+          flush=True)
+    with tempfile.TemporaryDirectory(prefix="haql_bench_") as tmp:
+        bag = Path(tmp) / "bench.mcap"
+        code = launch(["--algorithms", a.algorithm, "--sessions", "1", "--episodes", str(a.episodes),
+                       "--max-steps", str(a.max_steps), "--seed", str(a.seed), "--particles", str(a.particles),
+                       "--bag", str(bag), "--run-name", "bench", *extra])
+        if code != 0:
+            print(f"haql-robot-bench: error: the graph run failed (exit {code})", file=sys.stderr)
+            return code
+        graph = graph_rate(bag)
+    same = graph["steps"] == mine["steps"]
+    ratio = graph["actions_per_s"] / mine["actions_per_s"]
+    print(f"graph:      {graph['actions']} actions in {graph['seconds']:.1f} s = {graph['actions_per_s']:.0f} actions/s "
+          f"(first to last learning_step, start-up excluded)")
+    print(f"ratio graph / in-process: {ratio:.3f} (goal >= 0.7); graph >= 200 actions/s: "
+          f"{'yes' if graph['actions_per_s'] >= 200 else 'no'}")
+    print(f"same steps per episode: {'yes' if same else 'NO'} (in-process {mine['steps']}, graph {graph['steps']})")
+    if a.out is not None:
+        a.out.parent.mkdir(parents=True, exist_ok=True)
+        a.out.write_text(json.dumps({"args": {k: str(v) for k, v in vars(a).items()}, "in_process": mine,
+                                     "graph": graph, "ratio": ratio, "same_steps": same}, indent=2))
+    return 0 if same else 1
+
+
+if __name__ == "__main__":
+    sys.exit(main())
