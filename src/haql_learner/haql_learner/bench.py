@@ -56,7 +56,7 @@ def graph_rate(bag: Path) -> dict:
 
     times = []
     with open(bag, "rb") as f:
-        for _, channel, message in make_reader(f).iter_messages(topics=["/learning_step"]):
+        for _, _, message in make_reader(f).iter_messages(topics=["/learning_step"]):
             times.append(message.log_time)
     from .bag import load_bag
     from .metrics import steps_matrix
@@ -113,8 +113,8 @@ def main(argv=None) -> int:
         graph = graph_rate(bag)
     same = graph["steps"] == mine["steps"]
     ratio = graph["actions_per_s"] / mine["actions_per_s"]
-    print(f"graph:      {graph['actions']} actions in {graph['seconds']:.1f} s = {graph['actions_per_s']:.0f} actions/s "
-          f"(first to last learning_step, start-up excluded)")
+    print(f"graph:      {graph['actions']} actions in {graph['seconds']:.1f} s = "
+          f"{graph['actions_per_s']:.0f} actions/s (first to last learning_step, start-up excluded)")
     print(f"ratio graph / in-process: {ratio:.3f} (goal >= 0.7); graph >= 200 actions/s: "
           f"{'yes' if graph['actions_per_s'] >= 200 else 'no'}")
     print(f"same steps per episode: {'yes' if same else 'NO'} (in-process {mine['steps']}, graph {graph['steps']})")
