@@ -68,6 +68,20 @@ def test_structure_records_moves_and_failures():
     assert p[0, 0, 0] and p[0, 1, 2] and p.sum() == 2   # symmetric, one edge
 
 
+def test_a_move_across_a_cell_corner_is_recorded_through_the_cell_it_passes():
+    st = StructureFromExploration(StateSpace())
+    st.start_episode(0.45, 0.20)
+    st.observe(0.70, 0.60)                     # crosses x = 0.5 first (t = 0.2), then y = 0.5: via cell (1, 0)
+    assert st.moves[0, 0, 0] == 1 and st.moves[0, 1, 1] == 1 and st.moves.sum() == 2
+    st.start_episode(0.20, 0.45)
+    st.observe(0.60, 0.70)                     # crosses y = 0.5 first: via cell (0, 1)
+    assert st.moves[0, 0, 1] == 1 and st.moves[1, 0, 0] == 1 and st.moves.sum() == 4
+    assert st.visits[0, 1] == 0 and st.visits[1, 0] == 0   # the corner cells were crossed, not observed
+    st.start_episode(0.25, 0.25)
+    st.observe(1.25, 1.25)                     # two cells away (a localization jump): no move
+    assert st.moves.sum() == 4
+
+
 def _heuristic_with_direction(direction_deg):
     sp = StateSpace(StateSpaceConfig(cells_x=2, cells_y=1))
     d = np.array([[math.radians(direction_deg), np.nan]])

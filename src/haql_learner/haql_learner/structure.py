@@ -7,6 +7,10 @@ Two records are kept from the stream of pose estimates the learner acts on:
 * **observed cell-to-cell moves** -- "for every move a record of success or failure (in the case of an
   obstacle blocking the move) is done" (Sec. 4.1): a success is two consecutive estimates in 4-adjacent
   cells, a failure is a translation action that bumped, attributed to the neighbour the robot was heading to.
+  A 0.5 m move that cuts a cell corner (two consecutive estimates in diagonal cells) is recorded as the two
+  moves it made, through the cell its straight segment enters first; without this, the goal corner, which
+  episodes end in and enter mostly diagonally, was often joined to nothing and the heuristic came out empty
+  (2 of 30 HAQL sessions of a full run: 4 of 400 cells defined, 13,000+ steps per episode).
 
 Implementation note (issue 7): a sketch made of visited cells alone joins the two sides of a thin interior
 wall (the robot visits both), and Heuristic Backpropagation over it points into the wall. The passable
@@ -54,10 +58,12 @@ class StructureFromExploration:
         self.moves = np.zeros((c.cells_y, c.cells_x, 4), dtype=np.int64)
         self.failures = np.zeros((c.cells_y, c.cells_x, 4), dtype=np.int64)
         self._last: tuple[int, int] | None = None
+        self._last_xy: tuple[float, float] | None = None
 
     def start_episode(self, x: float, y: float) -> None:
         """Record the first pose estimate of an episode (a visit, no move: the reset is not a move)."""
         self._last = self.space.cell_xy(x, y)
+        self._last_xy = (float(x), float(y))
         self.visits[self._last[1], self._last[0]] += 1
 
     def observe(self, x: float, y: float, theta_before: float | None = None, translation: int = 0,
@@ -79,11 +85,26 @@ class StructureFromExploration:
             if abs(dx) + abs(dy) == 1:
                 d = DIRECTION_OFFSETS.index((dx, dy))
                 self.moves[last[1], last[0], d] += 1
+            elif abs(dx) == 1 and abs(dy) == 1 and self._last_xy is not None:
+                via = self._corner_cell(last, (dx, dy), self._last_xy, (float(x), float(y)))
+                self.moves[last[1], last[0], DIRECTION_OFFSETS.index((via[0] - last[0], via[1] - last[1]))] += 1
+                self.moves[via[1], via[0], DIRECTION_OFFSETS.index((cell[0] - via[0], cell[1] - via[1]))] += 1
             elif dx == 0 and dy == 0 and bumped and translation != 0 and theta_before is not None:
                 heading = theta_before if translation > 0 else theta_before + math.pi
                 d = direction_of_angle(heading)
                 self.failures[last[1], last[0], d] += 1
         self._last = cell
+        self._last_xy = (float(x), float(y))
+
+    def _corner_cell(self, last, step, xy0, xy1) -> tuple[int, int]:
+        """The cell a straight segment from ``xy0`` (in cell ``last``) to ``xy1`` (diagonal cell) passes through."""
+        c = self.space.config
+        bx = c.origin_x + (last[0] + (1 if step[0] > 0 else 0)) * c.cell_size  # the x border it crosses
+        by = c.origin_y + (last[1] + (1 if step[1] > 0 else 0)) * c.cell_size
+        ddx, ddy = xy1[0] - xy0[0], xy1[1] - xy0[1]
+        tx = (bx - xy0[0]) / ddx if ddx != 0.0 else math.inf
+        ty = (by - xy0[1]) / ddy if ddy != 0.0 else math.inf
+        return (last[0] + step[0], last[1]) if tx <= ty else (last[0], last[1] + step[1])
 
     def sketch(self, visit_threshold: float) -> np.ndarray:
         """Thresholded visit frequencies: bool[cells_y, cells_x], True where ``visits >= visit_threshold``."""
