@@ -226,3 +226,15 @@ def test_robot_bench_reports_both_rates_for_the_same_run(tmp_path, capsys):
     assert r["graph"]["actions"] == sum(r["graph"]["steps"]) and r["graph"]["actions_per_s"] > 0
     assert r["ratio"] == r["graph"]["actions_per_s"] / r["in_process"]["actions_per_s"]
     assert "ratio graph / in-process" in capsys.readouterr().out
+
+
+def test_main_job_records_a_bag_and_writes_the_report(tmp_path):
+    """haql-main (the README's main command) end to end, shortened: demo room, 1 episode, 30-step cap."""
+    r = subprocess.run([sys.executable, "-m", "haql_learner.main_job", "--arena", "demo", "--episodes", "1",
+                        "--max-steps", "30", "--particles", "2000", "--run-name", "smoke"],
+                       cwd=tmp_path, capture_output=True, text=True, timeout=200)
+    assert r.returncode == 0, r.stdout + r.stderr
+    assert "haql-main: report" in r.stdout
+    assert (tmp_path / "bags" / "smoke.mcap").stat().st_size > 0
+    report = (tmp_path / "results" / "smoke" / "report.md").read_text()
+    assert "Table III" in report and (tmp_path / "results" / "smoke" / "fig23_learning_curve.png").exists()
