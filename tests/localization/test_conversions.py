@@ -61,3 +61,17 @@ def test_particle_cloud_bytes_equal_rclpy_serialization(n, frame):
 
     np.testing.assert_array_equal(rows(got), rows(ref))
     assert len(got.poses) == n
+
+
+@pytest.mark.parametrize("res", [0.05, 0.025, 0.1, 0.03])
+def test_map_resolution_survives_the_float32_message_field(res):
+    from nav_msgs.msg import OccupancyGrid
+    from rclpy.serialization import deserialize_message, serialize_message
+
+    msg = OccupancyGrid()
+    msg.info.width, msg.info.height, msg.info.resolution = 4, 3, res
+    msg.info.origin.orientation.w = 1.0
+    msg.data = [0] * 12
+    back = deserialize_message(serialize_message(msg), OccupancyGrid)
+    assert back.info.resolution != res                  # float32 on the wire
+    assert conv.map_from_occupancy_grid(back).resolution == res

@@ -123,7 +123,9 @@ def map_from_occupancy_grid(msg) -> OccupancyMap:
     Raises:
         LocalizationError: empty grid, data size mismatch, bad resolution or a rotated origin.
     """
-    w, h, res = int(msg.info.width), int(msg.info.height), float(msg.info.resolution)
+    # OccupancyGrid.info.resolution is float32: 0.05 arrives as 0.05000000074505806. Take the shortest decimal
+    # that the float32 represents (the value the map's yaml gave), so the filter's grid equals the map's.
+    w, h, res = int(msg.info.width), int(msg.info.height), float(str(np.float32(msg.info.resolution)))
     if w == 0 or h == 0:
         raise LocalizationError("map topic: the occupancy grid is empty")
     if not (res > 0 and math.isfinite(res)):
