@@ -76,9 +76,13 @@ class SimulatorNode(Node):
         self.create_service(ExecuteAction, "execute_action", self._on_execute)
         self.create_service(ResetRobot, "reset", self._on_reset)
         self.create_service(Trigger, "republish", self._on_republish)
+        # The start-up pose is drawn (so the reset sequence equals the in-process driver's) but not published:
+        # sensor data goes out only in answer to execute_action, reset and republish (the lockstep protocol).
+        # A start-up pair that reached mcl late would otherwise be filtered before the first reset's pair
+        # without the global re-initialisation between them.
         first = self.sim.reset()
+        self._last = first
         self.pub_map.publish(conv.occupancy_grid_msg(self.sim.map, conv.stamp_from_ns(first.time_ns)))
-        self._publish(first)
         self.get_logger().info(
             f"simulator ready: backend={self.sim.config.backend} map={self.sim.map.source} seed={self.sim.config.seed}"
         )
