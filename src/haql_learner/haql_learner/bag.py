@@ -40,7 +40,13 @@ def _iter_messages(path: Path):
             raise ValueError(f"{path}: not an MCAP file (bad magic)")
         with open(path, "rb") as f:
             reader = make_reader(f, decoder_factories=[DecoderFactory()])
-            yield from reader.iter_decoded_messages()
+            topics = None  # only the topics the analysis reads (particle clouds are most of a bag's bytes)
+            summary = reader.get_summary()
+            if summary is not None:
+                wanted = {_STEP, _SUMMARY, _HEURISTIC, _GRID}
+                topics = [c.topic for c in summary.channels.values()
+                          if c.schema_id in summary.schemas and summary.schemas[c.schema_id].name in wanted]
+            yield from reader.iter_decoded_messages(topics=topics)
     except ValueError as exc:
         if str(exc).startswith(str(path)):
             raise
