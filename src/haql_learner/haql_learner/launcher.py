@@ -29,6 +29,10 @@ from .driver import session_seeds
 
 __all__ = ["GraphRun", "main"]
 
+CLOUD_EVERY = 20
+"""The mcl node publishes ``particle_cloud`` every this many updates in launched runs (node default 5): at 150-200
+actions/s that is still 8-10 clouds per second for Foxglove, and a quarter of the bytes the recorder compresses."""
+
 
 class LaunchError(RuntimeError):
     """The run cannot continue (a node died, an executable is missing); one-line message."""
@@ -143,7 +147,8 @@ class GraphRun:
         m = {"map_yaml": map_yaml} if map_yaml else {}
         group = [
             self.start("simulator", {"seed": sim_seed, **m}, tag),
-            self.start("mcl", {"seed": mcl_seed, "max_particles": particles, **m}, tag),
+            self.start("mcl", {"seed": mcl_seed, "max_particles": particles, "particle_cloud_every": CLOUD_EVERY, **m},
+                       tag),
             self.start("heuristic", {"eta": float(learner.get("eta", 5.0)), **geometry}, tag),
         ]
         lp = {**learner, **geometry, "algorithm": algorithm, "seed": seed, "session": session, "timeout": timeout,
