@@ -21,7 +21,7 @@ import numpy as np
 
 from .metrics import RunData, episode_lengths_from_steps
 
-__all__ = ["load_bag"]
+__all__ = ["iter_messages", "load_bag"]
 
 _STEP = "haql_msgs/msg/LearningStep"
 _SUMMARY = "haql_msgs/msg/EpisodeSummary"
@@ -29,7 +29,12 @@ _HEURISTIC = "haql_msgs/msg/Heuristic"
 _GRID = "nav_msgs/msg/OccupancyGrid"
 
 
-def _iter_messages(path: Path):
+def iter_messages(path: Path, topics: list[str] | None = None):
+    """Decoded ``(schema, channel, message, ros_msg)`` of a bag, with the one-line ``ValueError`` of the module.
+
+    ``topics=None``: the topics :func:`load_bag` reads (by schema, from the summary; particle clouds are most
+    of a bag's bytes), every topic when the bag has no summary.
+    """
     from mcap.reader import make_reader
     from mcap_ros2.decoder import DecoderFactory
 
@@ -40,8 +45,7 @@ def _iter_messages(path: Path):
             raise ValueError(f"{path}: not an MCAP file (bad magic)")
         with open(path, "rb") as f:
             reader = make_reader(f, decoder_factories=[DecoderFactory()])
-            topics = None  # only the topics the analysis reads (particle clouds are most of a bag's bytes)
-            summary = reader.get_summary()
+            summary = reader.get_summary() if topics is None else None
             if summary is not None:
                 wanted = {_STEP, _SUMMARY, _HEURISTIC, _GRID}
                 topics = [c.topic for c in summary.channels.values()
@@ -75,7 +79,7 @@ def load_bag(path: Path, path_episodes=(5,)) -> RunData:
     paths: dict[tuple, list] = {}
     last_haql_session = None
     visits_latest = None
-    for schema, channel, _, msg in _iter_messages(path):
+    for schema, channel, _, msg in iter_messages(path):
         name = schema.name if schema is not None else ""
         if name == _STEP:
             key = (msg.algorithm, int(msg.session), int(msg.episode))

@@ -51,24 +51,19 @@ def in_process_rate(algorithm: str, episodes: int, max_steps: int, seed: int, pa
 
 
 def graph_rate(bag: Path) -> dict:
-    """Steps per episode and actions/s between the first and last learning_step of a graph-run bag."""
-    from mcap.reader import make_reader
+    """Steps per episode and actions/s between the first and last learning_step of a one-session graph-run bag."""
+    from .bag import iter_messages
 
-    times = []
-    with open(bag, "rb") as f:
-        for _, _, message in make_reader(f).iter_messages(topics=["/learning_step"]):
-            times.append(message.log_time)
-    from .bag import load_bag
-    from .metrics import steps_matrix
-
-    data = load_bag(bag)
-    algs = sorted({e["algorithm"] for e in data.episodes})
-    _, m = steps_matrix(data.episodes, algs[0])
+    times, per_episode = [], {}
+    for _, _, message, msg in iter_messages(bag, topics=["/learning_step"]):
+        times.append(message.log_time)
+        per_episode[int(msg.episode)] = per_episode.get(int(msg.episode), 0) + 1
     if len(times) < 2:
         raise ValueError(f"{bag}: fewer than 2 learning_step messages")
     span = (max(times) - min(times)) / 1e9
     n = len(times)
-    return {"steps": [int(v) for v in m[0]], "actions": n, "seconds": span, "actions_per_s": (n - 1) / span}
+    return {"steps": [per_episode[e] for e in sorted(per_episode)], "actions": n, "seconds": span,
+            "actions_per_s": (n - 1) / span}
 
 
 def main(argv=None) -> int:

@@ -451,6 +451,11 @@ class MonteCarloLocalization:
         np.sin(self._particles[:n, 2], out=self._sin[:n])
         self._estimate = self._compute_estimate()[0]
 
+    def _spread_uniform(self) -> None:
+        n = self.config.max_particles
+        self._sample_free(n, self._particles)
+        self._reset_state(n)
+
     def global_localization(self) -> None:
         """Spread ``max_particles`` particles uniformly over the free space with uniform headings.
 
@@ -459,9 +464,7 @@ class MonteCarloLocalization:
         stamp, the uniform cloud is drawn again from the stamp's generator, so what follows a global
         localization depends only on the seed and the data after it (see :meth:`update`).
         """
-        n = self.config.max_particles
-        self._sample_free(n, self._particles)
-        self._reset_state(n)
+        self._spread_uniform()
         self._last_odom = None
         self._updates = 0
         self._global_pending = True
@@ -555,8 +558,7 @@ class MonteCarloLocalization:
                 raise LocalizationError(f"stamp_ns must be >= 0, got {stamp_ns}")
             self.rng = np.random.default_rng([int(c.seed), int(stamp_ns)])
             if self._global_pending:
-                self._sample_free(c.max_particles, self._particles)
-                self._reset_state(c.max_particles)
+                self._spread_uniform()
         self._global_pending = False
         if self._last_odom is not None:
             rot1, trans, rot2, rn1, rn2 = odometry_delta(self._last_odom, odom)

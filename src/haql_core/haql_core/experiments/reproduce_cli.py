@@ -28,27 +28,16 @@ __all__ = ["add_subparser", "main", "run"]
 HELP = "reproduce the grid-world experiments of Sec. 6.2 (Figs 10-18) with t-tests and a report"
 
 
-def _positive(name):
+def _int_at_least(name, low):
+    """Argument type: an integer >= ``low``, else a one-line message naming the option."""
+
     def conv(text):
         try:
             v = int(text)
         except ValueError:
             raise argparse.ArgumentTypeError(f"{name} must be an integer, got {text!r}") from None
-        if v < 1:
-            raise argparse.ArgumentTypeError(f"{name} must be >= 1, got {v}")
-        return v
-
-    return conv
-
-
-def _nonneg(name):
-    def conv(text):
-        try:
-            v = int(text)
-        except ValueError:
-            raise argparse.ArgumentTypeError(f"{name} must be an integer, got {text!r}") from None
-        if v < 0:
-            raise argparse.ArgumentTypeError(f"{name} must be >= 0, got {v}")
+        if v < low:
+            raise argparse.ArgumentTypeError(f"{name} must be >= {low}, got {v}")
         return v
 
     return conv
@@ -70,22 +59,23 @@ def _add_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("experiment", choices=[*EXPERIMENTS, "all"], help="which experiment of Sec. 6.2")
     p.add_argument(
         "--sessions",
-        type=_positive("--sessions"),
+        type=_int_at_least("--sessions", 1),
         default=30,
         help="sessions per configuration and algorithm (paper: 30; 6.2.1 runs 9 configurations)",
     )
     p.add_argument(
         "--episodes",
-        type=_positive("--episodes"),
+        type=_int_at_least("--episodes", 1),
         default=None,
         help="episodes per session (default: 1000 for 6.2.1 and 6.2.2, 10000 for 6.2.3)",
     )
-    p.add_argument("--workers", type=_nonneg("--workers"), default=0, help="worker processes (default 0 = all cores)")
+    p.add_argument("--workers", type=_int_at_least("--workers", 0), default=0,
+                   help="worker processes (default 0 = all cores)")
     p.add_argument("--out", type=Path, default=Path("results"), help="results directory (default: results/)")
-    p.add_argument("--seed", type=_nonneg("--seed"), default=0, help="root seed (default 0)")
+    p.add_argument("--seed", type=_int_at_least("--seed", 0), default=0, help="root seed (default 0)")
     p.add_argument(
         "--step-cap",
-        type=_nonneg("--step-cap"),
+        type=_int_at_least("--step-cap", 0),
         default=DEFAULT_STEP_CAP,
         help=f"per-episode step cap, reported as truncation (default {DEFAULT_STEP_CAP:,}; 0 = none)",
     )
@@ -98,13 +88,13 @@ def _add_arguments(p: argparse.ArgumentParser) -> None:
     )
     p.add_argument(
         "--acceleration-episode",
-        type=_positive("--acceleration-episode"),
+        type=_int_at_least("--acceleration-episode", 1),
         default=10,
         help="6.2.1/6.2.2: first episode using the heuristic (paper: 10)",
     )
     p.add_argument(
         "--move-episode",
-        type=_positive("--move-episode"),
+        type=_int_at_least("--move-episode", 1),
         default=5000,
         help="6.2.3: the goal moves at the start of this episode, HAQL builds H at its end (paper: 5000)",
     )
