@@ -60,11 +60,12 @@ def _last_chunk_offset(data: bytes) -> int:
     return last
 
 
-@pytest.mark.parametrize("stop_signal, all_topics", [(signal.SIGINT, False), (signal.SIGTERM, True)],
-                         ids=["SIGINT-topic-list", "SIGTERM-all-topics"])
-def test_recorder_stop_writes_complete_ros2_profile_file(ros, tmp_path, stop_signal, all_topics):
+@pytest.mark.parametrize("stop_signal, all_topics, batch_period", [(signal.SIGINT, False, 0.01),
+                                                                    (signal.SIGTERM, True, 0.0)],
+                         ids=["SIGINT-topic-list-batched", "SIGTERM-all-topics-unbatched"])
+def test_recorder_stop_writes_complete_ros2_profile_file(ros, tmp_path, stop_signal, all_topics, batch_period):
     out = tmp_path / "run.mcap"
-    rec = _recorder(ros, out, all_topics=all_topics)
+    rec = _recorder(ros, out, f"batch_period:={batch_period}", all_topics=all_topics)
     talker = ros.run_helper("talker.py", str(N), "2000")
     assert talker.wait(timeout=120) == 0, talker.log()
     assert rec.stop(stop_signal) == 0, rec.log()
@@ -97,7 +98,12 @@ def test_recorder_stop_writes_complete_ros2_profile_file(ros, tmp_path, stop_sig
     by_topic = {t: [] for t in msggen.STREAMS}
     for m in read_ros2_messages(str(out)):
         by_topic[m.channel.topic].append(m)
-        assert m.log_time_ns > 0 and m.publish_time_ns > 0
+        # log time = DDS receive time (system clock), never before the publisher's source time
+        assert m.log_time_ns >= m.publish_time_ns > 0
+    if batch_period > 0:  # a batch is written in receive order across topics: the file is in log-time order
+        with open(out, "rb") as fh:
+            times = [m.log_time for _, _, m in make_reader(fh).iter_messages(log_time_order=False)]
+        assert times == sorted(times)
     for topic, msgs in by_topic.items():
         assert [msggen.plain(m.ros_msg) for m in msgs] == [msggen.plain(msggen.message(topic, i))
                                                            for i in range(N)], topic
@@ -139,9 +145,10 @@ def test_recorder_sigkill_leaves_recoverable_chunks(ros, tmp_path):
             assert len(msgs) >= expected
 
 
-def test_recorder_bad_parameter_is_a_one_line_error(ros, tmp_path):
-    rec = ros.run("haql_ros", "recorder", "--ros-args", "-p", "compression:=brotli",
-                  "-p", f"output:={tmp_path / 'x.mcap'}")
+@pytest.mark.parametrize("param, name", [("compression:=brotli", "compression"),
+                                         ("batch_period:=-0.5", "batch_period")])
+def test_recorder_bad_parameter_is_a_one_line_error(ros, tmp_path, param, name):
+    rec = ros.run("haql_ros", "recorder", "--ros-args", "-p", param, "-p", f"output:={tmp_path / 'x.mcap'}")
     assert rec.wait(timeout=30) == 2
     log = rec.log().strip().splitlines()
-    assert log[-1].startswith("recorder: error: parameter compression") and "Traceback" not in rec.log()
+    assert log[-1].startswith(f"recorder: error: parameter {name}") and "Traceback" not in rec.log()

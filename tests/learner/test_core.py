@@ -213,3 +213,17 @@ def test_cores_import_without_rclpy():
             "import haql_learner.session, haql_learner.heuristic, haql_learner.structure, haql_learner.learner\n"
             "import haql_learner.metrics\n")
     subprocess.run([sys.executable, "-c", code], check=True)
+
+
+def test_particles_option_below_the_kld_minimum_lowers_the_minimum():
+    from haql_learner.driver import particle_bounds
+    from haql_learner.simulated import SimulatedRobot, SimulatedRobotConfig
+
+    assert particle_bounds(10000) == {"max_particles": 10000, "min_particles": 500}
+    env = SimulatedRobot(SimulatedRobotConfig(sim_seed=1, mcl_seed=2, particles=100))
+    try:
+        assert (env.mcl.config.min_particles, env.mcl.config.max_particles) == (100, 100)
+        obs = env.reset()
+        assert len(env.mcl.particles) == 100 and np.isfinite(obs.estimate).all()
+    finally:
+        env.close()

@@ -80,8 +80,8 @@ def main(argv=None) -> int:
                    help="demo: the 5 m demo room (default); paper: haql_sim's 10 m arena")
     p.add_argument("--out", type=Path, default=None, help="write the figures as JSON here")
     a = p.parse_args(argv)
-    if a.episodes < 1 or a.max_steps < 1:
-        print("haql-robot-bench: error: --episodes and --max-steps must be >= 1", file=sys.stderr)
+    if a.episodes < 1 or a.max_steps < 1 or a.particles < 1:
+        print("haql-robot-bench: error: --episodes, --max-steps and --particles must be >= 1", file=sys.stderr)
         return 2
     from .launcher import main as launch
     from .state import GEOMETRY_PARAMETERS

@@ -32,7 +32,7 @@ from .learner import LearnerConfig
 from .results import session_path, write_session
 from .session import run_session
 
-__all__ = ["main", "run_one_session", "session_seeds"]
+__all__ = ["main", "particle_bounds", "run_one_session", "session_seeds"]
 
 
 class UsageError(Exception):
@@ -43,6 +43,13 @@ def session_seeds(seed: int, session: int) -> tuple[np.random.SeedSequence, int,
     """(learner seed sequence, simulator seed, MCL seed) of one session."""
     learner, sim, mcl = np.random.SeedSequence(seed, spawn_key=(session,)).spawn(3)
     return learner, int(sim.generate_state(1)[0] & 0x7FFFFFFF), int(mcl.generate_state(1)[0] & 0x7FFFFFFF)
+
+
+def particle_bounds(particles: int) -> dict:
+    """MCL particle bounds of a ``--particles N`` option: at most N, at least min(N, MclConfig's 500)."""
+    from haql_localization.core import MclConfig
+
+    return {"max_particles": int(particles), "min_particles": min(int(particles), MclConfig.min_particles)}
 
 
 def make_environment(kind: str, sim_seed: int, mcl_seed: int, particles: int = 10000, map_yaml: str = "",

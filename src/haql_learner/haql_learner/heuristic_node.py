@@ -15,6 +15,8 @@ A thin wrapper around :class:`~haql_learner.structure.StructureFromExploration` 
 * with ``resume`` it starts from the structure records (visits, moves, failures) of the learner's
   ``checkpoint``, so a session restarted from that checkpoint (learner and heuristic node both restarted)
   builds its heuristic from the same records as an uninterrupted run;
+* messages are taken in batches (``batch_period``): the poses queued at a wake-up first, then the steps in
+  order, which is the order the records need;
 * ``build_heuristic`` (haql_msgs/BuildHeuristic) builds and returns pi^H, also published latched on
   ``heuristic`` (haql_msgs/Heuristic); ``query_heuristic`` (haql_msgs/QueryHeuristic) answers pi^H(s).
 """
@@ -22,12 +24,14 @@ A thin wrapper around :class:`~haql_learner.structure.StructureFromExploration` 
 from __future__ import annotations
 
 import bisect
+import time
 import zipfile
 from pathlib import Path
 
 import numpy as np
 
 from geometry_msgs.msg import PoseWithCovarianceStamped
+from haql_ros.intake import take_queued
 from haql_ros.node_main import UsageError, main_wrapper
 from haql_ros.qos import LATCHED, LOSSLESS
 from nav_msgs.msg import OccupancyGrid
@@ -53,6 +57,8 @@ _PARAMS = {
     "publish_every": (100, "publish the visit map every this many steps (0 = only on build)"),
     "checkpoint": ("", "the learner's Q-table checkpoint (.npz); with `resume` the records start from its arrays"),
     "resume": (False, "start from the structure records of `checkpoint` if it exists"),
+    "batch_period": (0.01, "s to wait after a message wakes the node before taking every queued pose and step "
+                     "(one wake-up per batch instead of two per action; 0 = no wait)"),
 }
 
 
@@ -80,8 +86,12 @@ class HeuristicNode(Node):
         self.pub_visits = self.create_publisher(OccupancyGrid, "structure/visits", LATCHED)
         self.pub_sketch = self.create_publisher(OccupancyGrid, "structure/sketch", LATCHED)
         self.pub_heuristic = self.create_publisher(Heuristic, "heuristic", LATCHED)
-        self.create_subscription(PoseWithCovarianceStamped, self.p["pose_topic"], self._on_pose, LOSSLESS)
-        self.create_subscription(LearningStep, "learning_step", self._on_step, LOSSLESS)
+        if not 0.0 <= float(self.p["batch_period"]) <= 1.0:
+            raise UsageError(f"parameter batch_period must be in [0, 1] s, got {self.p['batch_period']}")
+        self.sub_pose = self.create_subscription(PoseWithCovarianceStamped, self.p["pose_topic"],
+                                                 lambda m: self._intake([m], []), LOSSLESS)
+        self.sub_step = self.create_subscription(LearningStep, "learning_step", lambda m: self._intake([], [m]),
+                                                 LOSSLESS)
         self.create_service(BuildHeuristic, "build_heuristic", self._on_build)
         self.create_service(QueryHeuristic, "query_heuristic", self._on_query)
 
@@ -100,6 +110,15 @@ class HeuristicNode(Node):
             raise UsageError(f"checkpoint {path}: {str(exc).splitlines()[0]}") from None
         self.get_logger().info(f"structure records restored from {path} ({len(extra.get('episodes', []))} episodes, "
                                f"{int(st.visits.sum())} visits)")
+
+    def _intake(self, poses: list, steps: list) -> None:
+        """Wait ``batch_period``, take every queued pose and step, record the poses first, then the steps."""
+        if self.p["batch_period"] > 0:
+            time.sleep(float(self.p["batch_period"]))
+        for msg in [*poses, *(m for m, _ in take_queued(self.sub_pose))]:
+            self._on_pose(msg)
+        for msg in [*steps, *(m for m, _ in take_queued(self.sub_step))]:
+            self._on_step(msg)
 
     def _on_pose(self, msg):
         t = conv.stamp_to_ns(msg.header.stamp)

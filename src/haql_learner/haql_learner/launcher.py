@@ -25,7 +25,7 @@ import sys
 import time
 from pathlib import Path
 
-from .driver import session_seeds
+from .driver import particle_bounds, session_seeds
 
 __all__ = ["GraphRun", "main"]
 
@@ -147,8 +147,8 @@ class GraphRun:
         m = {"map_yaml": map_yaml} if map_yaml else {}
         group = [
             self.start("simulator", {"seed": sim_seed, **m}, tag),
-            self.start("mcl", {"seed": mcl_seed, "max_particles": particles, "particle_cloud_every": CLOUD_EVERY, **m},
-                       tag),
+            self.start("mcl", {"seed": mcl_seed, **particle_bounds(particles), "particle_cloud_every": CLOUD_EVERY,
+                               **m}, tag),
             self.start("heuristic", {"eta": float(learner.get("eta", 5.0)), **geometry}, tag),
         ]
         lp = {**learner, **geometry, "algorithm": algorithm, "seed": seed, "session": session, "timeout": timeout,

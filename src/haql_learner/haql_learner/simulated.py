@@ -88,6 +88,8 @@ class SimulatedRobot:
         )
         from haql_sim.core import SimConfig, Simulator
 
+        from .driver import particle_bounds
+
         if config.localization not in ("mcl", "truth"):
             raise ValueError(f"localization must be 'mcl' or 'truth', got {config.localization!r}")
         self.perfect = config.localization == "truth"
@@ -102,8 +104,7 @@ class SimulatedRobot:
                                                            s.sonar_min_range, s.sonar_max_range))
         mcl_kw = dict(config.mcl_overrides)
         names = _fields(MclConfig)
-        for key, value in (("seed", int(config.mcl_seed)), ("particles", int(config.particles)),
-                           ("n_particles", int(config.particles)), ("max_particles", int(config.particles))):
+        for key, value in (("seed", int(config.mcl_seed)), *particle_bounds(config.particles).items()):
             if key in names and key not in mcl_kw:
                 mcl_kw[key] = value
         self.mcl = None if self.perfect else MonteCarloLocalization(s.map, geometry, MclConfig(**mcl_kw))

@@ -20,6 +20,7 @@ from collections import OrderedDict
 import numpy as np
 from geometry_msgs.msg import PoseArray, PoseWithCovarianceStamped
 from haql_core.occupancy_map import MapFormatError, load_map
+from haql_ros.intake import take_queued
 from haql_ros.node_main import UsageError, main_wrapper
 from haql_ros.qos import LATCHED, RELIABLE, SENSOR
 from nav_msgs.msg import OccupancyGrid, Odometry
@@ -106,8 +107,8 @@ class MclNode(Node):
 
         self.pub_pose = self.create_publisher(PoseWithCovarianceStamped, "mcl_pose", RELIABLE)
         self.pub_cloud = self.create_publisher(PoseArray, "particle_cloud", SENSOR)
-        self.create_subscription(Odometry, "odom", self._on_odom, RELIABLE)
-        self.create_subscription(SonarArray, "sonar", self._on_sonar, RELIABLE)
+        self.sub_odom = self.create_subscription(Odometry, "odom", self._on_odom, RELIABLE)
+        self.sub_sonar = self.create_subscription(SonarArray, "sonar", self._on_sonar, RELIABLE)
         self.create_subscription(PoseWithCovarianceStamped, "initialpose", self._on_initialpose, RELIABLE)
         if self._map is None:
             self.create_subscription(OccupancyGrid, "map", self._on_map, LATCHED)
@@ -132,11 +133,25 @@ class MclNode(Node):
         self._drain()
 
     def _on_odom(self, msg: Odometry) -> None:
-        self._odom[conv.stamp_to_ns(msg.header.stamp)] = conv.pose_from_pose_msg(msg.pose.pose)
-        self._match()
+        self._add_odom(msg)
+        self._take_queued()
 
     def _on_sonar(self, msg: SonarArray) -> None:
+        self._add_sonar(msg)
+        self._take_queued()
+
+    def _add_odom(self, msg: Odometry) -> None:
+        self._odom[conv.stamp_to_ns(msg.header.stamp)] = conv.pose_from_pose_msg(msg.pose.pose)
+
+    def _add_sonar(self, msg: SonarArray) -> None:
         self._sonar[conv.stamp_to_ns(msg.header.stamp)] = msg
+
+    def _take_queued(self) -> None:
+        """Take the partner already queued (one wake-up per sensor pair instead of two), then match."""
+        for msg, _ in take_queued(self.sub_odom):
+            self._add_odom(msg)
+        for msg, _ in take_queued(self.sub_sonar):
+            self._add_sonar(msg)
         self._match()
 
     def _match(self) -> None:

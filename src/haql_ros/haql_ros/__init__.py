@@ -5,6 +5,7 @@ Modules:
     service: fast service calls (``executor.spin_once`` until the future is done).
     qos: QoS profiles of the stack and rosbag2-compatible QoS serialization.
     graph: readiness waits (subscriptions matched, services available).
+    intake: take a subscription's queued messages in one go (one wake-up per burst).
     domain: per-run ``ROS_DOMAIN_ID`` allocation with cross-process locks.
     msgdefs: full message definitions in rosbag2's ``ros2msg`` format.
     mcap_writer: a ROS 2 profile MCAP writer (ROS-free).

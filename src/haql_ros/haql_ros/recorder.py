@@ -21,6 +21,10 @@ Parameters (all read-only):
         0 disables (default 1.0).
     discovery_period (float): seconds between graph scans for new topics (default 0.1).
     qos_depth (int): subscription queue depth (default 1000).
+    batch_period (float): s; after a message wakes the recorder it waits this long, then takes every
+        queued message of every topic in one pass, in receive order (default 0.01; 0 = one wake-up per
+        message). Batching cuts the recorder's CPU per message several-fold; ``log_time`` stays the DDS
+        receive time (system clock), so the delay does not show in the bag.
 """
 
 from __future__ import annotations
@@ -36,6 +40,7 @@ from typing import Dict, List, Optional, Tuple
 from rcl_interfaces.msg import ParameterDescriptor, ParameterType
 from rclpy.node import Node
 
+from haql_ros.intake import take_queued
 from haql_ros.mcap_writer import DEFAULT_CHUNK_SIZE, Ros2McapWriter, TopicRecord
 from haql_ros.msgdefs import DefinitionNotFound
 from haql_ros.node_main import UsageError, run_node
@@ -85,6 +90,8 @@ class Recorder(Node):
             description="s between graph scans for new topics", **ro))
         self.declare_parameter("qos_depth", 1000, ParameterDescriptor(
             description="subscription queue depth", **ro))
+        self.declare_parameter("batch_period", 0.01, ParameterDescriptor(
+            description="s to wait after a wake-up before taking every queued message (0 = no batching)", **ro))
 
         p = self.get_parameter
         self.output = Path(p("output").value)
@@ -103,13 +110,18 @@ class Recorder(Node):
         self.qos_depth = int(p("qos_depth").value)
         if self.qos_depth < 1:
             raise UsageError(f"parameter qos_depth must be positive, got {self.qos_depth}")
+        self.batch_period = float(p("batch_period").value)
+        if not 0.0 <= self.batch_period <= 1.0:
+            raise UsageError(f"parameter batch_period must be in [0, 1] s, got {self.batch_period}")
+        # DDS receive times are system-clock times: valid log times unless the node runs on simulated time
+        self._receive_time_ok = not p("use_sim_time").value
         try:
             self.writer = Ros2McapWriter(self.output, chunk_size=chunk_size, compression=compression)
         except OSError as exc:
             raise UsageError(f"parameter output: cannot write {self.output} ({exc.strerror})") from None
 
         self._subs: Dict[str, object] = {}
-        self._drains: Dict[str, object] = {}
+        self._callbacks: Dict[str, object] = {}
         self._skipped: Dict[str, str] = {}
         self.get_logger().info(
             f"recording {'topics ' + ', '.join(self.wanted) if self.wanted else 'all topics'} to {self.output}")
@@ -162,7 +174,7 @@ class Recorder(Node):
         sub = self.create_subscription(msg_type, topic, callback, qos, raw=True)
         holder.append(sub)
         self._subs[topic] = sub
-        self._drains[topic] = callback.drain
+        self._callbacks[topic] = callback
         self.get_logger().info(f"subscribed to {topic} [{type_name}]")
 
     def _skip(self, topic: str, why: str) -> None:
@@ -170,36 +182,55 @@ class Recorder(Node):
         self.get_logger().warning(f"not recording {topic}: {why}")
 
     def _make_callback(self, record: TopicRecord, holder: list):
-        """Callback that writes the message, then drains the subscription's queue.
+        """Callback that writes the message, then takes the rest of the queue(s) directly.
 
-        rclpy's executor takes one message per ready subscription per wait (~0.1 ms each);
-        taking the rest of the queue directly (as the executor itself does, ``take_message``)
-        multiplies the throughput, so bursts do not overflow the queue.
+        rclpy's executor takes one message per ready subscription per wait, at ~0.3 ms of Python per
+        wake-up; taking the queue directly (``take_message``, as the executor itself does) multiplies the
+        throughput, so bursts do not overflow the queue. With ``batch_period`` > 0 the callback first
+        waits that long and then empties every topic's queue in receive order (one wake-up per batch).
         """
         writer = self.writer
         clock = self.get_clock()
 
-        def write(data: bytes, info: dict) -> None:
+        def log_time(info: dict) -> int:
+            received = int(info.get("received_timestamp", 0) or 0) if self._receive_time_ok else 0
+            return received or clock.now().nanoseconds
+
+        def write(data: bytes, info: dict, t_log: Optional[int] = None) -> None:
             seq = info.get("publication_sequence_number", 0) or record.message_count + 1
-            writer.write(record, data, clock.now().nanoseconds, int(info.get("source_timestamp", 0)), seq)
+            writer.write(record, data, log_time(info) if t_log is None else t_log,
+                         int(info.get("source_timestamp", 0)), seq)
+
+        def take(limit: Optional[int] = None) -> list:
+            return take_queued(holder[0], limit, raw=True)
 
         def drain(limit: Optional[int] = None) -> int:
-            sub, n = holder[0], 0
-            while limit is None or n < limit:
-                with sub.handle:
-                    taken = sub.handle.take_message(sub.msg_type, True)
-                if taken is None:
-                    break
-                write(taken[0], taken[1])
-                n += 1
-            return n
+            taken = take(limit)
+            for data, info in taken:
+                write(data, info)
+            return len(taken)
 
         def on_message(data: bytes, info: dict) -> None:
-            write(data, info)
-            drain(self.qos_depth)
+            if self.batch_period <= 0:
+                write(data, info)
+                drain(self.qos_depth)
+                return
+            time.sleep(self.batch_period)
+            self._write_batch([(log_time(info), write, data, info)])
 
         on_message.drain = drain
+        on_message.take = take
+        on_message.write = write
+        on_message.log_time = log_time
         return on_message
+
+    def _write_batch(self, batch: list) -> None:
+        """Take every queued message of every topic, write ``batch`` + them sorted by log time."""
+        for cb in self._callbacks.values():
+            batch.extend((cb.log_time(info), cb.write, data, info) for data, info in cb.take(self.qos_depth))
+        batch.sort(key=lambda item: item[0])
+        for t_log, write, data, info in batch:
+            write(data, info, t_log)
 
     # -- shutdown ---------------------------------------------------------------------------
     def on_shutdown(self) -> None:
@@ -209,9 +240,9 @@ class Recorder(Node):
         are drained first, so a stop right after a burst loses nothing.
         """
         late = 0
-        for topic, drain in self._drains.items():
+        for topic, callback in self._callbacks.items():
             try:
-                late += drain()
+                late += callback.drain()
             except Exception as exc:  # noqa: BLE001 - a dead handle must not prevent closing the file
                 print(f"recorder: could not drain {topic} at shutdown ({exc})", file=sys.stderr, flush=True)
         self.writer.close()
