@@ -228,7 +228,10 @@ def test_robot_bench_reports_both_rates_for_the_same_run(tmp_path, capsys):
     assert r["same_steps"] and r["graph"]["steps"] == r["in_process"]["steps"]
     assert r["graph"]["actions"] == sum(r["graph"]["steps"]) and r["graph"]["actions_per_s"] > 0
     assert r["ratio"] == r["graph"]["actions_per_s"] / r["in_process"]["actions_per_s"]
-    assert "ratio graph / in-process" in capsys.readouterr().out
+    cpu = r["graph"]["cpu_ms_per_action"]  # every node process was sampled and used CPU
+    assert set(cpu) == {"simulator", "mcl", "heuristic", "learner", "recorder"} and min(cpu.values()) > 0
+    text = capsys.readouterr().out
+    assert "ratio graph / in-process" in text and "graph CPU per action" in text
 
 
 def test_main_job_records_a_bag_and_writes_the_report(tmp_path):

@@ -8,8 +8,9 @@ Runs one session twice with the same seed, map and parameters:
    processes), timed from the recorder's receive times of the first and the last ``learning_step`` in the bag
    (start-up excluded).
 
-Prints both rates, their ratio (issue 7's goal: >= 0.7; its floor: >= 200 actions/s through the graph) and
-whether the two runs took the same number of steps in every episode (they must: the drivers are equivalent).
+Prints both rates, their ratio (issue 7's goal: >= 0.7; its floor: >= 200 actions/s through the graph), the
+graph's CPU time per action by node (from the children's ``/proc/<pid>/stat``) and whether the two runs took the
+same number of steps in every episode (they must: the drivers are equivalent).
 """
 
 from __future__ import annotations
@@ -66,6 +67,59 @@ def graph_rate(bag: Path) -> dict:
             "actions_per_s": (n - 1) / span}
 
 
+def _script_name(pid: str) -> str:
+    """File name of the script a ``python <script>`` process runs (of the executable otherwise)."""
+    argv = [a for a in Path(f"/proc/{pid}/cmdline").read_bytes().split(b"\0") if a]
+    return Path(argv[1 if len(argv) > 1 else 0].decode()).name
+
+
+class ChildCpuSampler:
+    """CPU seconds (user + system) of this process's children, by executable name (Linux ``/proc``).
+
+    A thread reads ``/proc/<pid>/stat`` of every child every ``period`` s; a child's last reading counts (a node
+    that exits loses at most its last ``period``). Start-up (imports, numba, discovery) is included.
+    """
+
+    def __init__(self, period: float = 0.25):
+        import threading
+
+        self.period, self.cpu = period, {}
+        self._stop = threading.Event()
+        self._thread = threading.Thread(target=self._run, daemon=True)
+
+    def __enter__(self):
+        self._thread.start()
+        return self
+
+    def __exit__(self, *exc):
+        self._stop.set()
+        self._thread.join()
+
+    def _run(self) -> None:
+        import os
+
+        me, tick = os.getpid(), os.sysconf("SC_CLK_TCK")
+        while True:
+            for pid in filter(str.isdigit, os.listdir("/proc")):
+                try:
+                    stat = Path(f"/proc/{pid}/stat").read_text().rsplit(")", 1)[1].split()
+                    if int(stat[1]) != me:
+                        continue
+                    name = self.cpu[pid][0] if pid in self.cpu else _script_name(pid)
+                except (OSError, IndexError, ValueError):
+                    continue  # gone meanwhile, or a zombie (empty command line) never seen alive
+                self.cpu[pid] = (name, (int(stat[11]) + int(stat[12])) / tick)
+            if self._stop.wait(self.period):
+                return
+
+    def per_name(self) -> dict:
+        """{executable name: CPU seconds}."""
+        out: dict = {}
+        for name, seconds in self.cpu.values():
+            out[name] = out.get(name, 0.0) + seconds
+        return out
+
+
 def main(argv=None) -> int:
     """Console entry point ``haql-robot-bench``."""
     from .main_job import DEMO_GEOMETRY, DEMO_MAP
@@ -99,9 +153,10 @@ def main(argv=None) -> int:
           flush=True)
     with tempfile.TemporaryDirectory(prefix="haql_bench_") as tmp:
         bag = Path(tmp) / "bench.mcap"
-        code = launch(["--algorithms", a.algorithm, "--sessions", "1", "--episodes", str(a.episodes),
-                       "--max-steps", str(a.max_steps), "--seed", str(a.seed), "--particles", str(a.particles),
-                       "--bag", str(bag), "--run-name", "bench", *extra])
+        with ChildCpuSampler() as cpu:
+            code = launch(["--algorithms", a.algorithm, "--sessions", "1", "--episodes", str(a.episodes),
+                           "--max-steps", str(a.max_steps), "--seed", str(a.seed), "--particles", str(a.particles),
+                           "--bag", str(bag), "--run-name", "bench", *extra])
         if code != 0:
             print(f"haql-robot-bench: error: the graph run failed (exit {code})", file=sys.stderr)
             return code
@@ -110,6 +165,13 @@ def main(argv=None) -> int:
     ratio = graph["actions_per_s"] / mine["actions_per_s"]
     print(f"graph:      {graph['actions']} actions in {graph['seconds']:.1f} s = "
           f"{graph['actions_per_s']:.0f} actions/s (first to last learning_step, start-up excluded)")
+    nodes = ("simulator", "mcl", "heuristic", "learner", "recorder")
+    per_node = {k: v for k, v in cpu.per_name().items() if k in nodes}
+    graph["cpu_ms_per_action"] = {k: 1e3 * v / graph["actions"] for k, v in sorted(per_node.items())}
+    if per_node:
+        cells = ", ".join(f"{k} {v:.2f}" for k, v in graph["cpu_ms_per_action"].items())
+        print(f"graph CPU per action (ms, start-up included): {cells}; total "
+              f"{sum(graph['cpu_ms_per_action'].values()):.2f} (in-process: {1e3 / mine['actions_per_s']:.2f} wall)")
     print(f"ratio graph / in-process: {ratio:.3f} (goal >= 0.7); graph >= 200 actions/s: "
           f"{'yes' if graph['actions_per_s'] >= 200 else 'no'}")
     print(f"same steps per episode: {'yes' if same else 'NO'} (in-process {mine['steps']}, graph {graph['steps']})")
