@@ -100,10 +100,6 @@ def test_recorder_stop_writes_complete_ros2_profile_file(ros, tmp_path, stop_sig
         by_topic[m.channel.topic].append(m)
         # log time = DDS receive time (system clock), never before the publisher's source time
         assert m.log_time_ns >= m.publish_time_ns > 0
-    if batch_period > 0:  # a batch is written in receive order across topics: the file is in log-time order
-        with open(out, "rb") as fh:
-            times = [m.log_time for _, _, m in make_reader(fh).iter_messages(log_time_order=False)]
-        assert times == sorted(times)
     for topic, msgs in by_topic.items():
         assert [msggen.plain(m.ros_msg) for m in msgs] == [msggen.plain(msggen.message(topic, i))
                                                            for i in range(N)], topic

@@ -36,6 +36,7 @@ from haql_ros.node_main import UsageError, main_wrapper
 from haql_ros.qos import LATCHED, LOSSLESS
 from nav_msgs.msg import OccupancyGrid
 from rcl_interfaces.msg import ParameterDescriptor
+from rclpy.duration import Duration
 from rclpy.exceptions import ParameterException
 from rclpy.node import Node
 
@@ -57,6 +58,9 @@ _PARAMS = {
     "publish_every": (100, "publish the visit map every this many steps (0 = only on build)"),
     "checkpoint": ("", "the learner's Q-table checkpoint (.npz); with `resume` the records start from its arrays"),
     "resume": (False, "start from the structure records of `checkpoint` if it exists"),
+    "wait_for_subscribers": (0, "before publishing a built heuristic, wait (up to 10 s) until `structure/visits`, "
+                             "`structure/sketch` and `heuristic` each have this many subscribers, and after it "
+                             "until they acknowledged it (the launcher sets 1: the recorder)"),
     "batch_period": (0.01, "s to wait after a message wakes the node before taking every queued pose and step "
                      "(one wake-up per batch instead of two per action; 0 = no wait)"),
 }
@@ -158,9 +162,12 @@ class HeuristicNode(Node):
         h = build_robot_heuristic(self.structure, self.goal, thr, int(self.p["min_moves"]))
         self.heuristic = h
         msg = conv.heuristic_msg(h, float(self.p["eta"]), self._last_stamp)
+        latched = (self.pub_visits, self.pub_sketch, self.pub_heuristic)
+        self._await_subscribers(latched)
         self.pub_visits.publish(conv.grid_msg(self.structure.visits, self.space, self._last_stamp))
         self.pub_sketch.publish(conv.grid_msg(h.sketch.astype(float), self.space, self._last_stamp))
         self.pub_heuristic.publish(msg)
+        self._await_acknowledged(latched)
         reached = h.defined_cells - len(h.goal_cells)
         response.success = reached > 0
         response.message = (f"heuristic defined in {h.defined_cells} cells (threshold {thr:g}, "
@@ -168,6 +175,29 @@ class HeuristicNode(Node):
                             "the sketch does not connect to any goal cell: heuristic empty")
         response.heuristic = msg
         return response
+
+    def _await_subscribers(self, publishers, timeout: float = 10.0) -> None:
+        """Wait until every publisher has ``wait_for_subscribers`` subscribers.
+
+        The recorder must not miss the heuristic: the node may be stopped soon after publishing it, before a
+        subscriber discovered late got it.
+        """
+        n = int(self.p["wait_for_subscribers"])
+        deadline = time.monotonic() + timeout
+        while n > 0 and min(p.get_subscription_count() for p in publishers) < n:
+            if time.monotonic() > deadline:
+                self.get_logger().warning(f"publishing the heuristic with fewer than {n} subscribers "
+                                          f"after {timeout:g} s")
+                return
+            time.sleep(0.01)
+
+    def _await_acknowledged(self, publishers, timeout: float = 10.0) -> None:
+        """With ``wait_for_subscribers``, wait until every matched subscriber acknowledged what was published."""
+        if int(self.p["wait_for_subscribers"]) > 0:
+            for p in publishers:
+                if not p.wait_for_all_acked(Duration(seconds=timeout)):
+                    self.get_logger().warning(f"{p.topic_name}: not acknowledged by every subscriber "
+                                              f"within {timeout:g} s")
 
     def _on_query(self, request, response):
         s = int(request.state)

@@ -149,7 +149,8 @@ class GraphRun:
             self.start("simulator", {"seed": sim_seed, **m}, tag),
             self.start("mcl", {"seed": mcl_seed, **particle_bounds(particles), "particle_cloud_every": CLOUD_EVERY,
                                **m}, tag),
-            self.start("heuristic", {"eta": float(learner.get("eta", 5.0)), **geometry}, tag),
+            self.start("heuristic", {"eta": float(learner.get("eta", 5.0)), "wait_for_subscribers": 1, **geometry},
+                       tag),
         ]
         lp = {**learner, **geometry, "algorithm": algorithm, "seed": seed, "session": session, "timeout": timeout,
               "wait_for_subscribers": 2}

@@ -35,7 +35,8 @@ def generate_launch_description():
         Node(package="haql_sim", executable="simulator", name="simulator", parameters=[{"seed": cfg["sim_seed"]}]),
         Node(package="haql_localization", executable="mcl", name="mcl",
              parameters=[{"seed": cfg["mcl_seed"], "max_particles": cfg["particles"]}]),
-        Node(package="haql_learner", executable="heuristic", name="heuristic", parameters=[{"eta": cfg["eta"]}]),
+        Node(package="haql_learner", executable="heuristic", name="heuristic",
+             parameters=[{"eta": cfg["eta"], "wait_for_subscribers": 1}]),
         learner,
         RegisterEventHandler(OnProcessExit(target_action=learner, on_exit=[EmitEvent(event=Shutdown())])),
     ])

@@ -22,9 +22,9 @@ Parameters (all read-only):
     discovery_period (float): seconds between graph scans for new topics (default 0.1).
     qos_depth (int): subscription queue depth (default 1000).
     batch_period (float): s; after a message wakes the recorder it waits this long, then takes every
-        queued message of every topic in one pass, in receive order (default 0.01; 0 = one wake-up per
-        message). Batching cuts the recorder's CPU per message several-fold; ``log_time`` stays the DDS
-        receive time (system clock), so the delay does not show in the bag.
+        queued message of every topic in one pass and writes them sorted by receive time (default 0.01;
+        0 = one wake-up per message). Batching cuts the recorder's CPU per message several-fold;
+        ``log_time`` stays the DDS receive time (system clock), so the delay does not show in the bag.
 """
 
 from __future__ import annotations
@@ -187,7 +187,9 @@ class Recorder(Node):
         rclpy's executor takes one message per ready subscription per wait, at ~0.3 ms of Python per
         wake-up; taking the queue directly (``take_message``, as the executor itself does) multiplies the
         throughput, so bursts do not overflow the queue. With ``batch_period`` > 0 the callback first
-        waits that long and then empties every topic's queue in receive order (one wake-up per batch).
+        waits that long and then empties every topic's queue (one wake-up per batch), sorted by receive time.
+        Readers order by log time (MCAP message indexes); the file itself is not strictly in log-time order
+        across batches, as with the unbatched recorder.
         """
         writer = self.writer
         clock = self.get_clock()
