@@ -160,13 +160,14 @@ def main() -> int:
             except subprocess.TimeoutExpired:
                 p.kill()
         lease.release()
-    from haql_learner.bench import in_process_rate
+    from haql_learner.bench import in_process_median
     from haql_learner.state import GEOMETRY_PARAMETERS
 
     geometry = {k: v for k, (v, _) in GEOMETRY_PARAMETERS.items()}
-    mine = in_process_rate("q", 3, 1500, 0, 10000, "", geometry)
-    print(f"in-process driver (haql-robot-bench --arena paper, first half): {mine['actions_per_s']:.0f} actions/s; "
-          f"ceiling of the graph/in-process ratio with rclpy here: {rate / mine['actions_per_s']:.3f}")
+    mine = in_process_median(3, "q", 3, 1500, 0, 10000, "", geometry)
+    print(f"in-process driver (haql-robot-bench --arena paper, first half; median of 3 runs): "
+          f"{mine['actions_per_s']:.0f} actions/s; ceiling of the graph/in-process ratio with rclpy here: "
+          f"{rate / mine['actions_per_s']:.3f}")
     return 0
 
 

@@ -1,9 +1,10 @@
 """``haql-robot-bench``: closed-loop actions/s of the node graph next to the in-process driver, same seed.
 
-Runs one session twice with the same seed, map and parameters:
+Runs one session with the same seed, map and parameters in both drivers:
 
 1. in-process (:class:`~haql_learner.simulated.SimulatedRobot`: the simulator and MCL cores, no ROS), timed from
-   the first reset to the end of the session;
+   the first reset to the end of the session, ``--repeat`` times (median rate; a 1-2 s run varies by up to 2x
+   on a shared machine; every run must take the same steps);
 2. through the node graph (``haql-launch``: simulator, mcl, heuristic, learner, recorder as separate
    processes), timed from the recorder's receive times of the first and the last ``learning_step`` in the bag
    (start-up excluded).
@@ -24,7 +25,7 @@ from pathlib import Path
 
 import numpy as np
 
-__all__ = ["graph_rate", "in_process_rate", "main"]
+__all__ = ["ChildCpuSampler", "graph_rate", "in_process_median", "in_process_rate", "main"]
 
 
 def in_process_rate(algorithm: str, episodes: int, max_steps: int, seed: int, particles: int, map_yaml: str,
@@ -49,6 +50,19 @@ def in_process_rate(algorithm: str, episodes: int, max_steps: int, seed: int, pa
         env.close()
     n = int(res.steps.sum())
     return {"steps": res.steps.tolist(), "actions": n, "seconds": wall, "actions_per_s": n / wall}
+
+
+def in_process_median(repeat: int, *args) -> dict:
+    """:func:`in_process_rate` ``repeat`` times; its result with the median rate (and every run's rate).
+
+    Raises:
+        RuntimeError: two runs of the same seed took different steps (the driver would not be deterministic).
+    """
+    runs = [in_process_rate(*args) for _ in range(repeat)]
+    if any(r["steps"] != runs[0]["steps"] for r in runs):
+        raise RuntimeError(f"the in-process runs of one seed differ: {[r['steps'] for r in runs]}")
+    rates = sorted(r["actions_per_s"] for r in runs)
+    return {**runs[0], "actions_per_s": float(np.median(rates)), "runs_actions_per_s": rates}
 
 
 def graph_rate(bag: Path) -> dict:
@@ -132,10 +146,13 @@ def main(argv=None) -> int:
     p.add_argument("--particles", type=int, default=10000)
     p.add_argument("--arena", choices=("demo", "paper"), default="demo",
                    help="demo: the 5 m demo room (default); paper: haql_sim's 10 m arena")
+    p.add_argument("--repeat", type=int, default=3,
+                   help="in-process runs (the median rate counts; they must take the same steps)")
     p.add_argument("--out", type=Path, default=None, help="write the figures as JSON here")
     a = p.parse_args(argv)
-    if a.episodes < 1 or a.max_steps < 1 or a.particles < 1:
-        print("haql-robot-bench: error: --episodes, --max-steps and --particles must be >= 1", file=sys.stderr)
+    if min(a.episodes, a.max_steps, a.particles, a.repeat) < 1:
+        print("haql-robot-bench: error: --episodes, --max-steps, --particles and --repeat must be >= 1",
+              file=sys.stderr)
         return 2
     from .launcher import main as launch
     from .state import GEOMETRY_PARAMETERS
@@ -148,9 +165,14 @@ def main(argv=None) -> int:
         extra = ["--map", map_yaml] + [x for k, v in DEMO_GEOMETRY.items() for x in ("--geometry", f"{k}={v}")]
     print(f"in-process: {a.algorithm}, {a.episodes} episodes, cap {a.max_steps}, seed {a.seed}, "
           f"{a.particles} particles, {a.arena} arena", flush=True)
-    mine = in_process_rate(a.algorithm, a.episodes, a.max_steps, a.seed, a.particles, map_yaml, geometry)
-    print(f"in-process: {mine['actions']} actions in {mine['seconds']:.1f} s = {mine['actions_per_s']:.0f} actions/s",
-          flush=True)
+    try:
+        mine = in_process_median(a.repeat, a.algorithm, a.episodes, a.max_steps, a.seed, a.particles, map_yaml,
+                                 geometry)
+    except RuntimeError as exc:
+        print(f"haql-robot-bench: error: {exc}", file=sys.stderr)
+        return 1
+    print(f"in-process: {mine['actions']} actions per run, median of {a.repeat} runs = {mine['actions_per_s']:.0f} "
+          f"actions/s (runs: {', '.join(f'{r:.0f}' for r in mine['runs_actions_per_s'])})", flush=True)
     with tempfile.TemporaryDirectory(prefix="haql_bench_") as tmp:
         bag = Path(tmp) / "bench.mcap"
         with ChildCpuSampler() as cpu:
