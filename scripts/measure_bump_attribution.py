@@ -24,7 +24,7 @@ from haql_learner.learner import LearnerConfig
 from haql_learner.session import run_session
 from haql_learner.simulated import SimulatedRobot, SimulatedRobotConfig
 from haql_learner.state import GoalRegion, StateSpace
-from haql_learner.structure import direction_of_angle
+from haql_learner.structure import direction_of_angle, translation_heading
 
 
 class _Stop(Exception):
@@ -40,7 +40,7 @@ def one_session(seed: int, session: int, max_offset: float) -> dict:
 
     def on_step(r):
         if r.bumped and r.action in (RobotAction.AHEAD, RobotAction.BACK) and r.step > 1:
-            theta = prev["theta"] + (0.0 if r.action == RobotAction.AHEAD else math.pi)
+            theta = translation_heading(prev["theta"], 1 if r.action == RobotAction.AHEAD else -1)
             d = direction_of_angle(theta)
             off = abs((theta - d * math.pi / 2 + math.pi) % (2 * math.pi) - math.pi)
             cell = space.cell_xy(*prev["xy"])

@@ -18,8 +18,10 @@ from __future__ import annotations
 
 import argparse
 import json
+import os
 import sys
 import tempfile
+import threading
 import time
 from pathlib import Path
 
@@ -95,8 +97,6 @@ class ChildCpuSampler:
     """
 
     def __init__(self, period: float = 0.25):
-        import threading
-
         self.period, self.cpu = period, {}
         self._stop = threading.Event()
         self._thread = threading.Thread(target=self._run, daemon=True)
@@ -110,8 +110,6 @@ class ChildCpuSampler:
         self._thread.join()
 
     def _run(self) -> None:
-        import os
-
         me, tick = os.getpid(), os.sysconf("SC_CLK_TCK")
         while True:
             for pid in filter(str.isdigit, os.listdir("/proc")):

@@ -40,6 +40,11 @@ def direction_of_angle(theta: float) -> int:
     return int(math.floor((theta + math.pi / 4.0) / (math.pi / 2.0))) % 4
 
 
+def translation_heading(theta_before: float, translation: int) -> float:
+    """Direction of travel of a translation action: the heading ahead (+1), the opposite backwards (-1)."""
+    return theta_before if translation > 0 else theta_before + math.pi
+
+
 class StructureFromExploration:
     """Visit counts and observed moves on the learner's cell grid.
 
@@ -90,8 +95,7 @@ class StructureFromExploration:
                 self.moves[last[1], last[0], DIRECTION_OFFSETS.index((via[0] - last[0], via[1] - last[1]))] += 1
                 self.moves[via[1], via[0], DIRECTION_OFFSETS.index((cell[0] - via[0], cell[1] - via[1]))] += 1
             elif dx == 0 and dy == 0 and bumped and translation != 0 and theta_before is not None:
-                heading = theta_before if translation > 0 else theta_before + math.pi
-                d = direction_of_angle(heading)
+                d = direction_of_angle(translation_heading(theta_before, translation))
                 self.failures[last[1], last[0], d] += 1
         self._last = cell
         self._last_xy = (float(x), float(y))

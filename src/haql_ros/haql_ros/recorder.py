@@ -192,15 +192,10 @@ class Recorder(Node):
         across batches, as with the unbatched recorder.
         """
         writer = self.writer
-        clock = self.get_clock()
-
-        def log_time(info: dict) -> int:
-            received = int(info.get("received_timestamp", 0) or 0) if self._receive_time_ok else 0
-            return received or clock.now().nanoseconds
 
         def write(data: bytes, info: dict, t_log: Optional[int] = None) -> None:
             seq = info.get("publication_sequence_number", 0) or record.message_count + 1
-            writer.write(record, data, log_time(info) if t_log is None else t_log,
+            writer.write(record, data, self._log_time(info) if t_log is None else t_log,
                          int(info.get("source_timestamp", 0)), seq)
 
         def take(limit: Optional[int] = None) -> list:
@@ -218,18 +213,22 @@ class Recorder(Node):
                 drain(self.qos_depth)
                 return
             time.sleep(self.batch_period)
-            self._write_batch([(log_time(info), write, data, info)])
+            self._write_batch([(self._log_time(info), write, data, info)])
 
         on_message.drain = drain
         on_message.take = take
         on_message.write = write
-        on_message.log_time = log_time
         return on_message
+
+    def _log_time(self, info: dict) -> int:
+        """Log time of a message: its DDS receive time (system clock), else (sim time, none given) the clock now."""
+        received = int(info.get("received_timestamp", 0) or 0) if self._receive_time_ok else 0
+        return received or self.get_clock().now().nanoseconds
 
     def _write_batch(self, batch: list) -> None:
         """Take every queued message of every topic, write ``batch`` + them sorted by log time."""
         for cb in self._callbacks.values():
-            batch.extend((cb.log_time(info), cb.write, data, info) for data, info in cb.take(self.qos_depth))
+            batch.extend((self._log_time(info), cb.write, data, info) for data, info in cb.take(self.qos_depth))
         batch.sort(key=lambda item: item[0])
         for t_log, write, data, info in batch:
             write(data, info, t_log)
