@@ -10,6 +10,7 @@ import os
 import shutil
 import subprocess
 import sys
+import tempfile
 from pathlib import Path
 
 import pytest
@@ -24,6 +25,9 @@ for _d in [_TESTS, *sorted(p for p in _TESTS.iterdir() if p.is_dir() and not p.n
         sys.path.append(str(_d))
 
 REPO_ROOT = Path(__file__).resolve().parent.parent
+# The optimum's lattice cache (haql_sim.optimum): one fresh directory per test run, shared by its tests and the
+# processes they start (the default arena's lattice is built once, about 10 s).
+os.environ.setdefault("HAQL_CACHE_DIR", tempfile.mkdtemp(prefix="haql-test-cache-"))
 
 
 @pytest.hookimpl(hookwrapper=True, tryfirst=True)

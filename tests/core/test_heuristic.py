@@ -10,6 +10,7 @@ from haql_core.heuristic import (
     hal_action_values,
     hal_select_action,
     heuristic_backpropagation,
+    heuristic_backpropagation_weighted,
     heuristic_values,
 )
 from haql_core.structure import StructureRecord
@@ -134,3 +135,27 @@ def test_backprop_on_the_packaged_room_first_iteration_has_two_states():
     for k in range(1, hp.n_iterations + 1):
         for s in np.flatnonzero(hp.iteration == k):
             assert hp.iteration[w.next_state[s, hp.policy[s]]] == k - 1
+
+
+def test_weighted_backprop_with_unit_costs_equals_backprop():
+    hp = heuristic_backpropagation(ROOM, ROOM.goal_states)
+    w = heuristic_backpropagation_weighted(ROOM.next_state, np.ones(4), ROOM.goal_states, known=ROOM.is_free)
+    assert np.array_equal(w.iteration, hp.iteration.astype(np.int64))
+    reached = hp.iteration > 0
+    assert np.all(hp.actions[np.flatnonzero(reached), w.policy[reached]])   # an equally good action
+    assert np.array_equal(w.cost[reached], hp.iteration[reached].astype(float))
+    assert np.all(w.policy[ROOM.goal_states] == -1) and np.all(np.isinf(w.cost[~ROOM.is_free]))
+
+
+def test_weighted_backprop_prefers_the_cheaper_action_and_the_smaller_tie_key():
+    # 0 -a0-> 1 -a0-> 2 (goal) costs 2; 0 -a1-> 2 costs 3: the two-step route wins
+    ns = np.array([[1, 2], [2, 1], [2, 2]])
+    w = heuristic_backpropagation_weighted(ns, np.array([1.0, 3.0]), [2])
+    assert w.policy.tolist() == [0, 0, -1] and w.cost.tolist() == [2.0, 1.0, 0.0] and w.iteration.tolist() == [2, 1, 0]
+    # two equally cheap successors 1 and 2 of state 0: the tie key decides, then the action index
+    ns = np.array([[1, 2], [3, 1], [3, 2], [3, 3]])
+    assert heuristic_backpropagation_weighted(ns, np.ones(2), [3]).policy[0] == 0
+    key = np.array([0.0, 5.0, 1.0, 0.0])
+    assert heuristic_backpropagation_weighted(ns, np.ones(2), [3], tie_key=key).policy[0] == 1
+    with pytest.raises(ValueError, match="costs"):
+        heuristic_backpropagation_weighted(ns, np.array([1.0, 0.0]), [3])

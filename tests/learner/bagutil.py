@@ -24,14 +24,19 @@ def header(t_ns: int) -> dict:
     return {"stamp": {"sec": t_ns // 10**9, "nanosec": t_ns % 10**9}, "frame_id": "map"}
 
 
-def write_bag(path: Path, episodes, heuristic=None):
-    """episodes: list of (algorithm, session, episode, [(est(x,y,th), truth(x,y,th)), ...], reached)."""
+def write_bag(path: Path, episodes, heuristic=None, starts=None, goal=(9.25, 9.75, 9.25, 9.75)):
+    """episodes: list of (algorithm, session, episode, [(est(x,y,th), truth(x,y,th)), ...], reached).
+
+    ``starts``: {(session, episode): (x, y, theta)} true start poses (default: the first true pose).
+    """
     with open(path, "wb") as f:
         w = Writer(f)
         step_schema = w.register_msgdef("haql_msgs/msg/LearningStep",
                                         full_text("LearningStep", ("std_msgs/Header", "builtin_interfaces/Time",
                                                                    "geometry_msgs/Pose2D")))
-        sum_schema = w.register_msgdef("haql_msgs/msg/EpisodeSummary", full_text("EpisodeSummary"))
+        sum_schema = w.register_msgdef("haql_msgs/msg/EpisodeSummary",
+                                       full_text("EpisodeSummary", ("std_msgs/Header", "builtin_interfaces/Time",
+                                                                    "geometry_msgs/Pose2D")))
         h_schema = w.register_msgdef("haql_msgs/msg/Heuristic", full_text("Heuristic"))
         t = 1
         for alg, ses, ep, poses, reached in episodes:
@@ -47,7 +52,9 @@ def write_bag(path: Path, episodes, heuristic=None):
             w.write_message("/episode_summary", sum_schema, {
                 "header": header(t), "algorithm": alg, "session": ses, "episode": ep, "steps": len(poses),
                 "total_reward": -10.0 * len(poses), "reached_goal": reached, "truncated": not reached,
-                "heuristic_active": False, "ground_truth_in_goal": reached, "wall_seconds": 0.1},
+                "heuristic_active": False, "ground_truth_in_goal": reached, "wall_seconds": 0.1,
+                "start_ground_truth": dict(zip(["x", "y", "theta"], (starts or {}).get((ses, ep), poses[0][1]))),
+                "goal_region": list(goal)},
                 log_time=t, publish_time=t)
             if heuristic is not None and alg == "haql" and ep == 4:
                 t += 1

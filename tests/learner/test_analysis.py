@@ -133,3 +133,27 @@ def test_single_session_report_says_na_instead_of_nan(tmp_path):
     row5 = next(line for line in text.splitlines() if line.startswith("| 5 |"))
     assert row5.startswith("| 5 | 45 ± n/a | 11 ± n/a | n/a | n/a |"), row5
     assert "nan" not in text and "no standard deviation and no t-test" in text
+
+
+def test_bag_report_has_the_optimum_and_the_ratio(tmp_path):
+    """V*, T* and HAQL / T* from the start poses recorded in the EpisodeSummary messages (default arena)."""
+    from haql_sim.core import SimConfig, Simulator
+
+    with Simulator(SimConfig(seed=3)) as sim:
+        starts = {(s, e): tuple(sim.reset().true_pose.as_array()) for s in range(2) for e in range(1, 6)}
+    bag = tmp_path / "run.mcap"
+    write_bag(bag, _episodes(), heuristic=_heuristic(), starts=starts)
+    data = load_bag(bag)
+    assert data.episodes[0]["start_truth"] == pytest.approx(starts[(0, 1)])
+    assert data.settings["goal"] == (9.25, 9.75, 9.25, 9.75)
+    text = analyze_path(bag, tmp_path / "rep").read_text()
+    assert "## HAQL against the optimum" in text
+    pooled = next(line for line in text.splitlines() if line.startswith("| pooled |"))
+    cells = [c.strip() for c in pooled.strip("|").split("|")]
+    n, v, t, mean, ratio = int(cells[1]), float(cells[2]), float(cells[3]), float(cells[4]), float(cells[5])
+    assert n == 2 and 5 < v < t < 60                         # one HAQL episode 5 per session
+    assert mean == pytest.approx(11.5) and ratio == pytest.approx(mean / t, abs=0.01)
+    csv_text = (tmp_path / "rep" / "episodes.csv").read_text()
+    assert "optimal_steps" in csv_text.splitlines()[0]
+    no_opt = analyze_path(bag, tmp_path / "rep2", optimum=False).read_text()
+    assert "against the optimum" not in no_opt

@@ -12,6 +12,7 @@ from haql_learner.heuristic import (
     RobotAction,
     RobotHeuristic,
     build_robot_heuristic,
+    heuristic_backpropagation_cells_weighted,
 )
 from haql_learner.learner import (
     LearnerConfig,
@@ -22,7 +23,7 @@ from haql_learner.learner import (
 )
 from haql_learner.session import run_session
 from haql_learner.state import GoalRegion, StateSpace, StateSpaceConfig
-from haql_learner.structure import StructureFromExploration
+from haql_learner.structure import DIAGONAL_OFFSETS, DIRECTION_OFFSETS, StructureFromExploration, diagonal_passable
 
 
 def test_sectors_centred_on_cardinal_directions():
@@ -98,6 +99,66 @@ def test_heuristic_rule_turns_towards_direction_then_ahead():
     hn = _heuristic_with_direction(90.0)
     assert hn.action(4) == RobotAction.AHEAD and hn.action(0) == RobotAction.TURN_LEFT
     assert set(np.unique(h.policy[:16])) <= {0, 2, 3}       # BACK is never the heuristic
+
+
+def test_heuristic_rule_for_diagonal_directions():
+    for deg, sector in ((45, 2), (135, 6), (-135, 10), (-45, 14)):
+        h = _heuristic_with_direction(deg)
+        assert h.action(sector) == RobotAction.AHEAD                 # a diagonal is a sector centre
+        assert h.action((sector - 2) % 16) == RobotAction.TURN_LEFT  # 45 deg to the right of it
+        assert h.action((sector + 2) % 16) == RobotAction.TURN_RIGHT
+        assert h.action((sector + 8) % 16) in (RobotAction.TURN_LEFT, RobotAction.TURN_RIGHT)
+
+
+def _passable_grid(free: np.ndarray) -> np.ndarray:
+    """4-connected symmetric edges between free cells of a bool[ny, nx] grid."""
+    ny, nx = free.shape
+    out = np.zeros((ny, nx, 4), dtype=bool)
+    for d, (dx, dy) in enumerate(DIRECTION_OFFSETS):
+        for iy in range(ny):
+            for ix in range(nx):
+                jx, jy = ix + dx, iy + dy
+                out[iy, ix, d] = 0 <= jx < nx and 0 <= jy < ny and free[iy, ix] and free[jy, jx]
+    return out
+
+
+def test_eight_connected_backprop_never_cuts_a_wall_corner():
+    rng = np.random.default_rng(5)
+    used = 0
+    for _ in range(20):
+        free = rng.random((8, 9)) > 0.25
+        free[7, 8] = True
+        passable = _passable_grid(free)
+        diag = diagonal_passable(passable)
+        move, it = heuristic_backpropagation_cells_weighted(passable, [7 * 9 + 8], 9, connectivity=8)
+        for iy, ix in zip(*np.nonzero(move >= 4)):
+            dx, dy = DIAGONAL_OFFSETS[move[iy, ix] - 4]
+            used += 1
+            assert diag[iy, ix, move[iy, ix] - 4]
+            assert free[iy, ix + dx] and free[iy + dy, ix] and free[iy + dy, ix + dx]   # both side cells
+        four, _ = heuristic_backpropagation_cells_weighted(passable, [7 * 9 + 8], 9, connectivity=4)
+        assert np.array_equal(four >= 0, move >= 0)              # the same cells reach the goal
+        assert np.all(four < 4)
+    assert used > 100
+    # an open 5 x 5 grid: the corner opposite the goal goes straight along the diagonal (4 moves, cost 4 sqrt 2)
+    move, it = heuristic_backpropagation_cells_weighted(_passable_grid(np.ones((5, 5), bool)), [24], 5)
+    assert move[0, 0] == 4 and it[0, 0] == 4
+
+
+def test_wall_tie_break_prefers_cells_without_bump_records():
+    sp = StateSpace(StateSpaceConfig(cells_x=3, cells_y=3))
+    st = StructureFromExploration(sp)
+    st.visits[:] = 5
+    p = _passable_grid(np.ones((3, 3), bool))
+    st.moves[:] = 5 * p                                 # five moves recorded over every passable edge
+    goal = GoalRegion(1.0, 1.5, 1.0, 1.5)              # the cell (2, 2) only
+    order = build_robot_heuristic(st, goal, 1, connectivity=8, tie_break="order")
+    st.failures[1, 1, 0] = 3                           # bumps in the centre cell (1, 1), fewer than its moves
+    wall = build_robot_heuristic(st, goal, 1, connectivity=8, tie_break="wall")
+    # from (1, 0): N to (1, 1) then NE, or NE to (2, 1) then N: both 1 + sqrt 2
+    assert order.direction[0, 1] == pytest.approx(math.pi / 2)           # N first in the fixed order
+    assert wall.direction[0, 1] == pytest.approx(math.pi / 4)            # away from the bumped centre
+    assert build_robot_heuristic(st, goal, 1, connectivity=4, tie_break="order").defined_cells == 9
 
 
 def _explore(walls, episodes=3, steps=4000, seed=0):
@@ -227,3 +288,35 @@ def test_particles_option_below_the_kld_minimum_lowers_the_minimum():
         assert len(env.mcl.particles) == 100 and np.isfinite(obs.estimate).all()
     finally:
         env.close()
+
+
+def test_session_branches_after_the_heuristic_is_built(tmp_path):
+    """A checkpoint at the end of episode 4 (simulator streams included) continues exactly as an uninterrupted
+    session, and with other heuristic settings branches from the same episodes 1-4 (scripts/robot_ablation.py)."""
+    from haql_learner.driver import make_environment, session_seeds
+
+    lss, sim_seed, mcl_seed = session_seeds(0, 2)
+    cfg = LearnerConfig(algorithm="haql", episodes=6, max_steps=5000)
+
+    def run(config, **kw):
+        env = make_environment("sim-truth", sim_seed, mcl_seed)
+        try:
+            return run_session(env, config, np.random.default_rng(lss), record_paths=(), **kw)
+        finally:
+            env.close()
+
+    full = run(cfg)
+    ck = tmp_path / "prefix.npz"
+    run(LearnerConfig(algorithm="haql", episodes=4, max_steps=5000), checkpoint=ck)
+    ck4 = tmp_path / "four.npz"
+    ck4.write_bytes(ck.read_bytes())
+    resumed = run(cfg, checkpoint=ck, resume=True)
+    assert resumed.steps.tolist() == full.steps.tolist()
+    assert [e.start_truth for e in resumed.episodes] == [e.start_truth for e in full.episodes]
+    np.testing.assert_array_equal(resumed.learner.q, full.learner.q)
+    other = run(LearnerConfig(algorithm="haql", episodes=6, max_steps=5000, heuristic_connectivity=4,
+                              heuristic_tie_break="order"), checkpoint=ck4, resume=True)
+    assert other.steps[:4].tolist() == full.steps[:4].tolist()
+    assert [e.start_truth for e in other.episodes] == [e.start_truth for e in full.episodes]  # same starts
+    assert full.heuristic.defined_cells > 100
+    assert not np.array_equal(other.heuristic.direction, full.heuristic.direction, equal_nan=True)

@@ -65,7 +65,7 @@ def test_heading_wraps_to_minus_pi_pi(sim):
 
 @pytest.mark.parametrize("engine", ["boxes", "pybullet"])
 def test_wall_stops_robot_at_contact(engine):
-    with Simulator(SimConfig(query_engine=engine, **EXACT)) as s:
+    with Simulator(SimConfig(query_engine=engine, translation_stop="contact", **EXACT)) as s:
         # facing the west outer wall (inner face x = 0.1): the front is 0.2225 m ahead of the axle
         s.reset(Pose2D(0.6, 1.5, math.pi))
         r = s.execute(MacroAction.AHEAD)
@@ -220,11 +220,72 @@ def test_backends_agree_in_free_space():
 
 
 def test_dynamic_backend_bumps_into_wall():
-    with Simulator(SimConfig(backend="dynamic")) as s:
+    with Simulator(SimConfig(backend="dynamic", translation_stop="contact")) as s:
         s.reset(Pose2D(0.6, 1.5, math.pi))
         r = s.execute(MacroAction.AHEAD)
         assert r.bumped
         assert r.true_pose.x - robot.BODY_LENGTH / 2 == pytest.approx(0.1, abs=0.01)
+    with Simulator(SimConfig(backend="dynamic", translation_stop="turnable")) as s:  # stops while it can still turn
+        s.reset(Pose2D(0.8, 1.5, math.pi))
+        r = s.execute(MacroAction.AHEAD)
+        assert r.bumped and r.true_pose.x - 0.1 >= robot.CIRCUMSCRIBED_RADIUS
+        assert not s.execute(MacroAction.TURN_LEFT).bumped
+
+
+@pytest.mark.parametrize("engine", ["boxes", "pybullet"])
+def test_turnable_stop_keeps_the_robot_able_to_turn(engine):
+    """translation_stop = turnable: after every stopped AHEAD/BACK next to a wall, both turns are free."""
+    rng = np.random.default_rng(11)
+    n_stops = 0
+    with Simulator(SimConfig(query_engine=engine, translation_stop="turnable", **EXACT)) as s:
+        w = s._world
+        tries = 0
+        while n_stops < (60 if engine == "pybullet" else 300) and tries < 20000:
+            tries += 1
+            x, y, th = rng.uniform(0.3, 9.7), rng.uniform(0.3, 9.7), rng.uniform(-math.pi, math.pi)
+            c = w.clearance_at(x, y)
+            if not robot.CIRCUMSCRIBED_RADIUS + 0.01 < c < robot.CIRCUMSCRIBED_RADIUS + 0.45 or w.collides(x, y, th):
+                continue
+            s.reset(Pose2D(x, y, th))
+            r = s.execute(MacroAction.AHEAD if rng.random() < 0.7 else MacroAction.BACK)
+            if not r.bumped:
+                continue
+            n_stops += 1
+            p = r.true_pose
+            for turn, sign in ((MacroAction.TURN_LEFT, 1.0), (MacroAction.TURN_RIGHT, -1.0)):
+                s.reset(p)
+                t = s.execute(turn)
+                assert not t.bumped, (p, turn)
+                assert _ang(t.true_pose.theta - p.theta) == pytest.approx(sign * s.config.turn_angle, abs=1e-9)
+    assert n_stops >= 60
+
+
+def test_contact_stop_can_pin_the_robot():
+    """translation_stop = contact (the default): at a wall the rectangular body often cannot turn at all."""
+    with Simulator(SimConfig(**EXACT)) as s:
+        s.reset(Pose2D(0.6, 1.5, math.pi))
+        r = s.execute(MacroAction.AHEAD)
+        assert r.bumped
+        assert s.execute(MacroAction.TURN_LEFT).bumped and s.execute(MacroAction.TURN_RIGHT).bumped
+    with Simulator(SimConfig(translation_stop="turnable", **EXACT)) as s:
+        s.reset(Pose2D(0.6, 1.5, math.pi))
+        r = s.execute(MacroAction.AHEAD)
+        assert r.bumped and r.true_pose.x - 0.1 == pytest.approx(robot.CIRCUMSCRIBED_RADIUS, abs=2e-3)
+        assert not s.execute(MacroAction.TURN_LEFT).bumped
+
+
+def test_get_state_set_state_continues_identically():
+    with Simulator(SimConfig(seed=5)) as a, Simulator(SimConfig(seed=5)) as b:
+        a.reset()
+        for k in range(30):
+            a.execute(k % 4)
+        b.set_state(a.get_state())
+        ra, rb = a.reset(), b.reset()
+        assert ra.true_pose == rb.true_pose and ra.time_ns == rb.time_ns
+        for k in range(40):
+            ea, eb = a.execute((k * 7) % 4), b.execute((k * 7) % 4)
+            assert ea.true_pose == eb.true_pose and np.array_equal(ea.ranges, eb.ranges)
+            assert ea.odom_pose == eb.odom_pose
 
 
 def test_bad_map_and_urdf_and_config_are_one_line_errors(tmp_path):

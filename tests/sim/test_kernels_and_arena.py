@@ -183,3 +183,18 @@ def test_odometry_kernel_matches_python_reference():
         odom, cov = new_odom, new_cov
     same_odom, same_cov = kernels.odometry_step(before, before, odom, cov, alphas, z)  # no motion: unchanged
     assert np.array_equal(same_odom, odom) and np.array_equal(same_cov, cov)
+
+
+def test_disc_kernel_matches_reference_and_sweep_stops_the_disc(world):
+    rng = np.random.default_rng(4)
+    hits = 0
+    for _ in range(2000):
+        x, y, r = rng.uniform(-0.5, 10.5), rng.uniform(-0.5, 10.5), rng.uniform(0.05, 0.6)
+        fast = kernels.disc_hits_boxes(x, y, r, world.boxes)
+        assert fast == kernels.disc_hits_boxes_numpy(x, y, r, world.boxes)
+        hits += fast
+    assert 200 < hits < 1800
+    hl, hw, rc = robot.BODY_LENGTH / 2, robot.BODY_WIDTH / 2, robot.CIRCUMSCRIBED_RADIUS
+    # the turnable body (circumscribed disc) stops rc from the wall face at x = 0.1, the footprint at hl
+    s = kernels.sweep_free_fraction(0.8, 1.5, math.pi, -0.5, 0.0, 0.0, 10, 0.5, 1e-4, hl, hw, world.boxes, rc)
+    assert 0.8 - s * 0.5 == pytest.approx(0.1 + rc, abs=2e-4)

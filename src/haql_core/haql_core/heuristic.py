@@ -20,6 +20,7 @@ __all__ = [
     "hal_action_values",
     "hal_select_action",
     "heuristic_backpropagation",
+    "heuristic_backpropagation_weighted",
     "heuristic_values",
 ]
 
@@ -125,6 +126,83 @@ def heuristic_backpropagation(
     return HeuristicPolicy(
         policy=policy, iteration=iteration, actions=actions, goal_states=goal_idx
     )
+
+
+@dataclass(frozen=True)
+class WeightedHeuristicPolicy:
+    """Result of :func:`heuristic_backpropagation_weighted`.
+
+    Attributes:
+        policy: int64[S], π^H(s): the action of a cheapest path to a goal; -1 for goals and unreached states.
+        cost: float64[S], cost of that path (0 for goals, inf where no goal is reachable).
+        iteration: int64[S], number of actions on that path (0 for goals, -1 unreached).
+    """
+
+    policy: np.ndarray
+    cost: np.ndarray
+    iteration: np.ndarray
+
+
+def heuristic_backpropagation_weighted(next_state: np.ndarray, action_cost: np.ndarray, goal_states,
+                                       known: np.ndarray | None = None,
+                                       tie_key: np.ndarray | None = None) -> WeightedHeuristicPolicy:
+    """Heuristic Backpropagation with action costs (Bianchi et al. (2008), Sec. 4.2, as Dijkstra's algorithm).
+
+    Sec. 4.2 calls Heuristic Backpropagation "an application of the basic Dynamic Programming algorithm ...
+    defining the policy and the cost of the transitions"; with unit costs it is :func:`heuristic_backpropagation`.
+    Here every action has a cost (e.g. 1 for a side and sqrt(2) for a diagonal move on a cell grid), the cost to
+    the nearest goal is computed backwards from all goals at once (``scipy.sparse.csgraph.dijkstra``), and
+    π^H(s) is an action whose cost plus the successor's cost equals s's cost.
+
+    Args:
+        next_state: int[S, A] known successor of each action; ``next_state[s, a] == s`` means blocked/unknown.
+        action_cost: float[A] (or float[S, A]) positive costs.
+        goal_states: goal state indices (iteration 0).
+        known: optional bool[S] of usable states (default all); goals are always usable.
+        tie_key: optional float[S]: among equally cheap actions the successor with the smallest key wins, then
+            the lowest action index (default: the lowest action index).
+
+    Returns:
+        The policy, its cost and the number of actions to a goal of every state.
+    """
+    from scipy.sparse import csr_matrix
+    from scipy.sparse.csgraph import dijkstra
+
+    ns = np.asarray(next_state, dtype=np.int64)
+    S, A = ns.shape
+    cost = np.broadcast_to(np.asarray(action_cost, dtype=np.float64), (S, A))
+    if not np.all(cost > 0.0):
+        raise ValueError("action costs must be > 0")
+    goals = np.unique(np.asarray(goal_states, dtype=np.int64).ravel())
+    if goals.size == 0:
+        raise ValueError("heuristic backpropagation needs at least one goal state")
+    if goals.min() < 0 or goals.max() >= S:
+        raise ValueError("goal state index out of range")
+    kn = np.ones(S, dtype=bool) if known is None else np.asarray(known, dtype=bool).copy()
+    kn[goals] = True
+    src = np.repeat(np.arange(S), A)
+    dst = ns.ravel()
+    ok = (dst != src) & kn[src] & kn[dst]
+    # reversed edges (successor -> state): distances from the goals are costs to the goals
+    graph = csr_matrix((cost.ravel()[ok], (dst[ok], src[ok])), shape=(S, S))
+    dist = dijkstra(graph, directed=True, indices=goals, min_only=True)
+    dist[~kn] = np.inf
+    total = cost + dist[ns]
+    total[(ns == np.arange(S)[:, None]) | ~kn[ns]] = np.inf
+    best = total.min(axis=1)
+    tie = np.isclose(total, best[:, None], rtol=0.0, atol=1e-9) & np.isfinite(total)
+    key = np.zeros(S) if tie_key is None else np.asarray(tie_key, dtype=np.float64)
+    ranked = np.where(tie, key[ns], np.inf)
+    candidates = tie & (ranked == ranked.min(axis=1, initial=np.inf)[:, None])
+    policy = np.where(candidates.any(axis=1), np.argmax(candidates, axis=1), -1).astype(np.int64)
+    policy[goals] = -1
+    policy[~np.isfinite(dist)] = -1
+    iteration = np.full(S, -1, dtype=np.int64)
+    iteration[goals] = 0
+    for s in np.argsort(dist, kind="stable"):  # successors on a cheapest path come first
+        if policy[s] >= 0 and np.isfinite(dist[s]):
+            iteration[s] = iteration[ns[s, policy[s]]] + 1
+    return WeightedHeuristicPolicy(policy=policy, cost=dist, iteration=iteration)
 
 
 def heuristic_values(F: np.ndarray, policy: np.ndarray, eta: float = 1.0) -> np.ndarray:

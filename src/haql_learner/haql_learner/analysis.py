@@ -19,7 +19,7 @@ from pathlib import Path
 import numpy as np
 
 from . import figures
-from .metrics import PAPER, TEST_NAME, RunData, steps_matrix, table_iii
+from .metrics import PAPER, TEST_NAME, RunData, optimum_rows, steps_matrix, table_iii
 
 __all__ = ["analyze_path", "load_any", "main", "write_report"]
 
@@ -67,12 +67,14 @@ def write_report(data: RunData, out_dir: Path) -> Path:
     if not data.episodes:
         raise ValueError(f"{data.source}: no episodes found")
     keys = ["algorithm", "session", "episode", "steps", "reached_goal", "truncated", "heuristic_active",
-            "ground_truth_in_goal", "total_reward", "wall_seconds"]
+            "ground_truth_in_goal", "total_reward", "wall_seconds", "start_x", "start_y", "start_theta",
+            "optimal_steps", "epsilon_greedy_steps"]
     with open(out_dir / "episodes.csv", "w", newline="") as f:
         w = csv.DictWriter(f, fieldnames=keys, extrasaction="ignore")
         w.writeheader()
         for e in sorted(data.episodes, key=lambda e: (e["algorithm"], e["session"], e["episode"])):
-            w.writerow({k: e.get(k, "") for k in keys})
+            start = dict(zip(("start_x", "start_y", "start_theta"), e.get("start_truth", ("", "", ""))))
+            w.writerow({k: e.get(k, start.get(k, "")) for k in keys})
     figs = {
         "fig21": figures.fig21_visits_sketch(data, out_dir / "fig21_visits_sketch.png"),
         "fig22": figures.fig22_heuristic(data, out_dir / "fig22_heuristic.png"),
@@ -121,6 +123,7 @@ def write_report(data: RunData, out_dir: Path) -> Path:
             lines.append("Fewer than 5 episodes per session: no Table III rows.")
     else:
         lines.append("Table III needs both algorithms.")
+    lines += _optimum_section(data)
     ex = []
     # The episode's own step count: a results path holds the start pose + one row per step, a bag path one row
     # per step (from LearningStep), so the path length alone is off by one for bags.
@@ -148,10 +151,42 @@ def write_report(data: RunData, out_dir: Path) -> Path:
     return report
 
 
-def analyze_path(path: Path, out_dir: Path | None = None) -> Path:
-    """Load ``path`` (results dir or bag) and write the report; default output ``<path>_report/``."""
+def _optimum_section(data: RunData) -> list[str]:
+    """HAQL against V* and T* (issue 12), when the rows carry them (:func:`haql_learner.optimum.add_optimum`)."""
+    rows = optimum_rows(data.episodes, "haql")
+    if not rows:
+        return []
+    st = data.settings
+    lines = ["", "## HAQL against the optimum", "",
+             "| Episode | n | V* | T* | HAQL mean | HAQL / T* | median steps / T* | HAQL max | episodes > 300 |",
+             "|---|---|---|---|---|---|---|---|---|"]
+    for r in rows:
+        name = str(r.episode) if r.episode else "pooled"
+        lines.append(f"| {name} | {r.n} | {r.v_star:.1f} | {r.t_star:.1f} | {r.haql_mean:.1f} | {r.ratio:.2f} "
+                     f"| {r.median_ratio:.2f} | {r.haql_max:,} | {r.over_300} |")
+    lines += ["", "V*: fewest macro-actions from each episode's true start pose into the goal region over the "
+              "simulator's noise-free kinematics (a search over the exact poses guided by a 0.05 m x 72-heading "
+              "lattice, haql_sim.optimum); T*: expected actions of that optimal policy run ε-greedily "
+              f"(ε = {float(st.get('epsilon', 0.1)):g}, lattice dynamic programming) — the best an ε-greedy learner "
+              "can do with perfect localization. Simulator: translation_stop = "
+              f"{st.get('translation_stop', 'contact (default)')}, map {st.get('map') or 'default arena'}."]
+    return lines
+
+
+def analyze_path(path: Path, out_dir: Path | None = None, optimum: bool = True,
+                 translation_stop: str | None = None) -> Path:
+    """Load ``path`` (results dir or bag) and write the report; default output ``<path>_report/``.
+
+    With ``optimum`` the episodes 5-9 get V* and T* (:func:`haql_learner.optimum.add_optimum`).
+    """
     path = Path(path)
     data = load_any(path)
+    if translation_stop:
+        data.settings["translation_stop"] = translation_stop
+    if optimum:
+        from .optimum import add_optimum
+
+        add_optimum(data, progress=sys.stderr.isatty())
     if out_dir is None:
         out_dir = path / "report" if path.is_dir() else path.with_name(path.stem + "_report")
     return write_report(data, out_dir)
@@ -163,9 +198,14 @@ def main(argv=None) -> int:
                                 "(2008), Sec. 6.3) from a results directory or an MCAP bag.")
     p.add_argument("input", help="results directory (haql-robot) or .mcap bag (or a directory of bags)")
     p.add_argument("--out", default=None, help="output directory (default: next to the input)")
+    p.add_argument("--no-optimum", action="store_true", help="skip V*/T* (the optimum from each start pose)")
+    p.add_argument("--translation-stop", choices=("turnable", "contact"), default=None,
+                   help="the simulator's translation_stop for the optimum of a bag (default: the simulator's "
+                   "default; results directories record it)")
     a = p.parse_args(argv)
     try:
-        report = analyze_path(Path(a.input), Path(a.out) if a.out else None)
+        report = analyze_path(Path(a.input), Path(a.out) if a.out else None, optimum=not a.no_optimum,
+                              translation_stop=a.translation_stop)
     except ValueError as exc:
         print(f"haql-analyze: error: {exc}", file=sys.stderr)
         return 2

@@ -97,6 +97,12 @@ def load_bag(path: Path, path_episodes=(5,)) -> RunData:
                               "heuristic_active": bool(msg.heuristic_active),
                               "ground_truth_in_goal": bool(msg.ground_truth_in_goal),
                               "wall_seconds": float(msg.wall_seconds)}
+            start = getattr(msg, "start_ground_truth", None)  # absent in bags of older versions
+            if start is not None:
+                summaries[key]["start_truth"] = (float(start.x), float(start.y), float(start.theta))
+            goal = [float(v) for v in getattr(msg, "goal_region", ())]
+            if len(goal) == 4 and any(goal):
+                data.settings["goal"] = tuple(goal)
         elif name == _HEURISTIC:
             rows, cols = int(msg.rows), int(msg.cols)
             key = ("haql", last_haql_session if last_haql_session is not None else 0)

@@ -58,8 +58,8 @@ def step_msg(r: StepRecord) -> LearningStep:
     return m
 
 
-def episode_msg(r: EpisodeRecord, stamp_ns: int) -> EpisodeSummary:
-    """haql_msgs/EpisodeSummary of one episode record."""
+def episode_msg(r: EpisodeRecord, stamp_ns: int, goal=None) -> EpisodeSummary:
+    """haql_msgs/EpisodeSummary of one episode record (``goal``: the GoalRegion of the goal test, if known)."""
     m = EpisodeSummary()
     m.header.stamp = stamp_from_ns(stamp_ns)
     m.header.frame_id = "map"
@@ -67,6 +67,9 @@ def episode_msg(r: EpisodeRecord, stamp_ns: int) -> EpisodeSummary:
     m.total_reward, m.reached_goal, m.truncated = float(r.total_reward), r.reached_goal, r.truncated
     m.heuristic_active, m.ground_truth_in_goal = r.heuristic_active, r.ground_truth_in_goal
     m.wall_seconds = float(r.wall_seconds)
+    m.start_ground_truth = _pose2d(r.start_truth)
+    if goal is not None:
+        m.goal_region = [float(goal.x_min), float(goal.x_max), float(goal.y_min), float(goal.y_max)]
     return m
 
 

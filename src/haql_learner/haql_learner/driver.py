@@ -53,12 +53,12 @@ def particle_bounds(particles: int) -> dict:
 
 
 def make_environment(kind: str, sim_seed: int, mcl_seed: int, particles: int = 10000, map_yaml: str = "",
-                     walls=()):
+                     walls=(), sim: dict | None = None):
     """The robot environment of a session.
 
     ``sim``: simulator + MCL; ``sim-truth``: simulator with the true pose as estimate; ``ideal``: the
     idealized empty box of :class:`IdealizedRobot` (perfect localization, no simulator); ``ideal-arena``: the
-    same model with the wall rectangles of haql_sim's default arena.
+    same model with the wall rectangles of haql_sim's default arena. ``sim``: SimConfig fields for the simulator.
     """
     if kind == "ideal":
         return IdealizedRobot(np.random.default_rng(sim_seed), walls=walls)
@@ -70,7 +70,7 @@ def make_environment(kind: str, sim_seed: int, mcl_seed: int, particles: int = 1
         from .simulated import SimulatedRobot, SimulatedRobotConfig
 
         return SimulatedRobot(SimulatedRobotConfig(sim_seed=sim_seed, mcl_seed=mcl_seed, particles=particles,
-                                                   map_yaml=map_yaml,
+                                                   map_yaml=map_yaml, sim_overrides=tuple((sim or {}).items()),
                                                    localization="truth" if kind == "sim-truth" else "mcl"))
     raise UsageError(f"unknown environment {kind!r} (expected sim, sim-truth, ideal or ideal-arena)")
 
@@ -85,7 +85,7 @@ def run_one_session(task: dict) -> dict:
     lss, sim_seed, mcl_seed = session_seeds(seed, k)
     cfg = LearnerConfig.from_dict({**task["learner"], "algorithm": alg})
     env = make_environment(task["env"], sim_seed, mcl_seed, task.get("particles", 10000),
-                           task.get("map_yaml", ""))
+                           task.get("map_yaml", ""), sim=task.get("sim"))
     t0 = time.perf_counter()
     try:
         res = run_session(env, cfg, np.random.default_rng(lss), session=k,
@@ -95,7 +95,8 @@ def run_one_session(task: dict) -> dict:
             env.close()
     wall = time.perf_counter() - t0
     meta = {"seed": seed, "sim_seed": sim_seed, "mcl_seed": mcl_seed, "env": task["env"],
-            "particles": task.get("particles"), "learner": asdict(cfg), "wall_seconds": wall}
+            "particles": task.get("particles"), "learner": asdict(cfg), "sim": task.get("sim", {}),
+            "wall_seconds": wall}
     if task.get("root"):
         write_session(Path(task["root"]), alg, k, res, meta)
     return {"algorithm": alg, "session": k, "steps": res.steps.tolist(), "wall_seconds": wall}
@@ -134,6 +135,14 @@ def _learner_args(p: argparse.ArgumentParser) -> None:
     g.add_argument("--max-steps", type=int, default=d.max_steps, help="step cap per episode, 0 = none")
     g.add_argument("--visit-threshold", type=float, default=d.visit_threshold,
                    help="minimum visits of a map-sketch cell (Fig 21)")
+    g.add_argument("--heuristic-connectivity", type=int, choices=(4, 8), default=d.heuristic_connectivity,
+                   help="Heuristic Backpropagation over 4 (the paper) or 8 (corner-safe diagonals) neighbours (8)")
+    g.add_argument("--heuristic-tie-break", choices=("order", "wall"), default=d.heuristic_tie_break,
+                   help="equally short routes: fixed direction order (the paper) or fewest bump records (wall)")
+    from haql_sim.core import SimConfig
+
+    p.add_argument("--translation-stop", choices=("contact", "turnable"), default=SimConfig.translation_stop,
+                   help="simulator: AHEAD/BACK stop at contact (default) or while the robot can still turn (turnable)")
     p.add_argument("--env", choices=("sim", "sim-truth", "ideal", "ideal-arena"), default="sim",
                    help="sim: pybullet simulator + MCL (default); sim-truth: simulator, true pose as estimate; "
                    "ideal: perfect localization in an empty box, no simulator; ideal-arena: that model with the "
@@ -146,9 +155,15 @@ def _learner_args(p: argparse.ArgumentParser) -> None:
 def _learner_dict(a) -> dict:
     d = {"episodes": a.episodes, "acceleration_episode": a.acceleration_episode, "alpha": a.alpha,
          "gamma": a.gamma, "epsilon": a.epsilon, "eta": a.eta, "max_steps": a.max_steps,
-         "visit_threshold": a.visit_threshold}
+         "visit_threshold": a.visit_threshold, "heuristic_connectivity": a.heuristic_connectivity,
+         "heuristic_tie_break": a.heuristic_tie_break}
     LearnerConfig.from_dict(d)  # validate early
     return d
+
+
+def _sim_dict(a) -> dict:
+    """SimConfig fields set on the command line (recorded in config.json and the session files)."""
+    return {"translation_stop": a.translation_stop}
 
 
 def _parser() -> argparse.ArgumentParser:
@@ -172,7 +187,7 @@ def _parser() -> argparse.ArgumentParser:
 
 def _cmd_run(a) -> int:
     task = {"root": a.out or None, "algorithm": a.algorithm, "session": a.session, "seed": a.seed, "env": a.env,
-            "particles": a.particles, "map_yaml": a.map, "learner": _learner_dict(a)}
+            "particles": a.particles, "map_yaml": a.map, "learner": _learner_dict(a), "sim": _sim_dict(a)}
     out = run_one_session(task)
     for i, s in enumerate(out["steps"], 1):
         print(f"episode {i:2d}: {s} steps")
@@ -196,17 +211,17 @@ def _cmd_reproduce(a) -> int:
     learner = _learner_dict(a)
     config = {"command": "haql-robot reproduce", "argv": sys.argv[1:], "sessions": a.sessions, "algorithms": algs,
               "seed": a.seed, "env": a.env, "particles": a.particles, "map": a.map, "learner": learner,
-              "git_commit": _git_commit(), "versions": _versions()}
+              "sim": _sim_dict(a), "git_commit": _git_commit(), "versions": _versions()}
     cfg_path = root / "config.json"
     if cfg_path.exists():
         old = json.loads(cfg_path.read_text())
-        keys = ("seed", "env", "particles", "map", "learner")
+        keys = ("seed", "env", "particles", "map", "learner", "sim")
         if any(old.get(k) != config[k] for k in keys):
             raise UsageError(f"{cfg_path}: existing results were made with other settings; use another --out")
     cfg_path.write_text(json.dumps(config, indent=1))
     # HAQL first: short sessions give early feedback; Q-learning sessions interleave by index.
     tasks = [{"root": str(root), "algorithm": alg, "session": k, "seed": a.seed, "env": a.env,
-              "particles": a.particles, "map_yaml": a.map, "learner": learner}
+              "particles": a.particles, "map_yaml": a.map, "learner": learner, "sim": _sim_dict(a)}
              for k in range(a.sessions) for alg in algs]
     todo = [t for t in tasks if not session_path(root, t["algorithm"], t["session"]).exists()]
     print(f"{len(tasks) - len(todo)} of {len(tasks)} sessions already done in {root}; running {len(todo)} "

@@ -32,6 +32,12 @@ def _draw_walls(ax, data: RunData) -> None:
               extent=(ox, ox + occ.shape[1] * res, oy, oy + occ.shape[0] * res), zorder=1)
 
 
+def _goal_patch(data: RunData):
+    """The run's goal region (``data.settings["goal"]``, else the paper's) as a red rectangle."""
+    x0, x1, y0, y1 = data.settings.get("goal", (9.25, 9.75, 9.25, 9.75))
+    return plt.Rectangle((x0, y0), x1 - x0, y1 - y0, fill=False, color="red", lw=1.5)
+
+
 def _first_key(d: dict, alg: str = "haql"):
     keys = sorted(k for k in d if k[0] == alg) or sorted(d)
     return keys[0] if keys else None
@@ -77,7 +83,7 @@ def fig22_heuristic(data: RunData, out: Path) -> Path | None:
     _draw_walls(ax, data)
     ax.quiver(xs[ok], ys[ok], np.cos(direction[ok]), np.sin(direction[ok]), angles="xy", scale_units="xy",
               scale=3.0, width=0.004)
-    ax.add_patch(plt.Rectangle((9.25, 9.25), 0.5, 0.5, fill=False, color="red", lw=1.5))
+    ax.add_patch(_goal_patch(data))
     ax.set_xlim(0, nx * 0.5)
     ax.set_ylim(0, ny * 0.5)
     ax.set_title(f"Fig 22: heuristic, session {key[1]} ({int(ok.sum())} cells; goal in red)")
@@ -118,7 +124,7 @@ def fig23_learning_curve(data: RunData, out: Path) -> Path | None:
 
 
 def fig24_paths(data: RunData, out: Path, episode: int = 5) -> Path | None:
-    """Fig 24: episode-``episode`` paths of both algorithms, ground truth and localization estimate."""
+    """Fig 24: episode-``episode`` paths of both algorithms, ground truth, localization estimate and the optimum."""
     algs = [a for a in data.algorithms() if any(k[0] == a and k[2] == episode for k in data.paths)]
     if not algs:
         return None
@@ -129,8 +135,12 @@ def fig24_paths(data: RunData, out: Path, episode: int = 5) -> Path | None:
         _draw_walls(ax, data)
         ax.plot(p[:, 3], p[:, 4], lw=0.7, color="k", label="ground truth")
         ax.plot(p[:, 0], p[:, 1], lw=0.7, color="tab:blue", alpha=0.7, label="MCL estimate")
+        opt = data.optimal_paths.get((int(key[1]), episode))
+        if opt is not None:
+            ax.plot(opt[:, 0], opt[:, 1], lw=1.4, color="tab:green", ls="--",
+                    label=f"optimal, noise-free ({len(opt) - 1} actions)")
         ax.plot(p[0, 3], p[0, 4], "go", label="start")
-        ax.add_patch(plt.Rectangle((9.25, 9.25), 0.5, 0.5, fill=False, color="red", lw=1.5))
+        ax.add_patch(_goal_patch(data))
         if data.walls is not None:
             occ, res, (ox, oy) = data.walls
             ax.set_xlim(ox, ox + occ.shape[1] * res)

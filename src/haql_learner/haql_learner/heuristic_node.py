@@ -44,7 +44,7 @@ from haql_msgs.msg import Heuristic, LearningStep
 from haql_msgs.srv import BuildHeuristic, QueryHeuristic
 
 from . import conversions as conv
-from .heuristic import NO_ACTION, RobotAction, build_robot_heuristic
+from .heuristic import CONNECTIVITIES, NO_ACTION, TIE_BREAKS, RobotAction, build_robot_heuristic
 from .state import GEOMETRY_PARAMETERS, geometry_from_values
 from .structure import StructureFromExploration
 
@@ -53,6 +53,10 @@ __all__ = ["HeuristicNode", "main"]
 _PARAMS = {
     "visit_threshold": (2.0, "minimum visits of a sketch cell when the request gives none (Fig 21)"),
     "min_moves": (1, "minimum observed moves between two sketch cells for the heuristic to cross their border"),
+    "connectivity": (8, "Heuristic Backpropagation over 4 (the paper's side moves) or 8 neighbours (corner-safe "
+                     "diagonals at cost sqrt(2)) when the request gives none"),
+    "tie_break": ("wall", "equally short routes when the request gives none: 'order' (fixed direction order, the "
+                  "paper) or 'wall' (fewest bump records first)"),
     "eta": (5.0, "eta of Eq. (12), reported in the Heuristic message (the learner applies it)"),
     "pose_topic": ("mcl_pose", "pose estimate topic (geometry_msgs/PoseWithCovarianceStamped)"),
     "publish_every": (100, "publish the visit map every this many steps (0 = only on build)"),
@@ -76,6 +80,9 @@ class HeuristicNode(Node):
             self.p = {k: self.declare_parameter(k, v, ParameterDescriptor(description=d, read_only=True)).value
                       for k, (v, d) in {**_PARAMS, **GEOMETRY_PARAMETERS}.items()}
             self.space, self.goal = geometry_from_values(self.p)
+            if int(self.p["connectivity"]) not in CONNECTIVITIES or self.p["tie_break"] not in TIE_BREAKS:
+                raise ValueError(f"connectivity must be 4 or 8 and tie_break one of {', '.join(TIE_BREAKS)}, got "
+                                 f"{self.p['connectivity']!r} and {self.p['tie_break']!r}")
         except (ParameterException, TypeError, ValueError) as exc:
             raise UsageError(f"parameter: {str(exc).splitlines()[0]}") from None
         self.structure = StructureFromExploration(self.space)
@@ -159,7 +166,14 @@ class HeuristicNode(Node):
             response.message = f"recorded {self._steps} of {request.expected_steps} steps so far"
             return response
         thr = float(request.visit_threshold) if request.visit_threshold > 0 else float(self.p["visit_threshold"])
-        h = build_robot_heuristic(self.structure, self.goal, thr, int(self.p["min_moves"]))
+        conn = int(request.connectivity) or int(self.p["connectivity"])
+        tie = str(request.tie_break) or str(self.p["tie_break"])
+        try:
+            h = build_robot_heuristic(self.structure, self.goal, thr, int(self.p["min_moves"]), conn, tie)
+        except ValueError as exc:
+            response.success = False
+            response.message = f"build_heuristic: {exc}"
+            return response
         self.heuristic = h
         msg = conv.heuristic_msg(h, float(self.p["eta"]), self._last_stamp)
         latched = (self.pub_visits, self.pub_sketch, self.pub_heuristic)

@@ -139,14 +139,17 @@ class GraphRun:
         self.recorder = self.start("recorder", {"output": str(self.bag)})
 
     def run_session(self, algorithm: str, session: int, seed: int, learner: dict, particles: int,
-                    timeout: float, map_yaml: str = "", geometry: dict | None = None) -> None:
-        """Start simulator, mcl, heuristic, learner for one session; wait for the learner; stop the group."""
+                    timeout: float, map_yaml: str = "", geometry: dict | None = None, sim: dict | None = None) -> None:
+        """Start simulator, mcl, heuristic, learner for one session; wait for the learner; stop the group.
+
+        ``sim``: extra simulator parameters (SimConfig fields, e.g. ``translation_stop``).
+        """
         _, sim_seed, mcl_seed = session_seeds(seed, session)
         tag = f"_{algorithm}_{session}"
         geometry = geometry or {}
         m = {"map_yaml": map_yaml} if map_yaml else {}
         group = [
-            self.start("simulator", {"seed": sim_seed, **m}, tag),
+            self.start("simulator", {"seed": sim_seed, **m, **(sim or {})}, tag),
             self.start("mcl", {"seed": mcl_seed, **particle_bounds(particles), "particle_cloud_every": CLOUD_EVERY,
                                **m}, tag),
             self.start("heuristic", {"eta": float(learner.get("eta", 5.0)), "wait_for_subscribers": 1, **geometry},
@@ -201,6 +204,9 @@ def _parser() -> argparse.ArgumentParser:
     p.add_argument("--run-name", default="", help="run name (default robot_<UTC time>)")
     p.add_argument("--timeout", type=float, default=60.0, help="per-wait timeout of the learner (s)")
     p.add_argument("--map", default="", help="map_server yaml of the arena (simulator and mcl)")
+    p.add_argument("--translation-stop", choices=("contact", "turnable"), default="contact",
+                   help="simulator: AHEAD/BACK stop at contact (default, SimConfig.translation_stop) or while the "
+                   "robot can still turn (turnable)")
     p.add_argument("--geometry", action="append", default=[], metavar="NAME=VALUE",
                    help="state grid / goal parameter for learner and heuristic (cells_x, cells_y, cell_size, "
                    "heading_sectors, goal_x_min, goal_x_max, goal_y_min, goal_y_max), repeatable")
@@ -273,7 +279,8 @@ def main(argv=None) -> int:
         for alg in algs:
             for k in range(a.first_session, a.first_session + a.sessions):
                 t = time.perf_counter()
-                run.run_session(alg, k, a.seed, learner, a.particles, a.timeout, a.map, geometry)
+                run.run_session(alg, k, a.seed, learner, a.particles, a.timeout, a.map, geometry,
+                                {"translation_stop": a.translation_stop})
                 print(f"haql-launch: {alg} session {k} done in {time.perf_counter() - t:.1f} s", flush=True)
     except LaunchError as exc:
         print(f"haql-launch: error: {exc}", file=sys.stderr, flush=True)

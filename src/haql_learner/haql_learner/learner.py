@@ -46,6 +46,10 @@ class LearnerConfig:
         visit_threshold: minimum visits per cell for the map sketch of Structure from Exploration (Fig 21;
             the paper does not give its threshold).
         min_moves: minimum observed moves between two sketch cells for the heuristic to cross that border.
+        heuristic_connectivity: neighbourhood of Heuristic Backpropagation over the cells: 4 (the paper's side
+            moves) or 8 (plus diagonals where both side cells are passable, cost sqrt(2); issue 12).
+        heuristic_tie_break: between equally short routes, "order" (fixed direction order, the paper keeps one
+            of the equally good actions) or "wall" (the neighbour with the fewest bump records first).
     """
 
     algorithm: str = "haql"
@@ -60,6 +64,8 @@ class LearnerConfig:
     max_steps: int = 0
     visit_threshold: float = 2.0
     min_moves: int = 1
+    heuristic_connectivity: int = 8
+    heuristic_tie_break: str = "wall"
 
     def __post_init__(self):
         if self.algorithm not in ("q", "haql"):
@@ -78,6 +84,10 @@ class LearnerConfig:
             raise ValueError(f"eta must be >= 0, got {self.eta}")
         if self.max_steps < 0:
             raise ValueError(f"max_steps must be >= 0, got {self.max_steps}")
+        if self.heuristic_connectivity not in (4, 8):
+            raise ValueError(f"heuristic_connectivity must be 4 or 8, got {self.heuristic_connectivity}")
+        if self.heuristic_tie_break not in ("order", "wall"):
+            raise ValueError(f"heuristic_tie_break must be 'order' or 'wall', got {self.heuristic_tie_break!r}")
 
     @classmethod
     def from_dict(cls, d: dict) -> LearnerConfig:

@@ -172,8 +172,10 @@ class LearnerNode(Node):
         try:
             self.build.wait_ready()
             # The heuristic node must have recorded every step published so far (no race with the request).
-            request = BuildHeuristic.Request(visit_threshold=float(self.config.visit_threshold),
-                                             expected_steps=self._published)
+            c = self.config
+            request = BuildHeuristic.Request(visit_threshold=float(c.visit_threshold), expected_steps=self._published,
+                                             connectivity=int(c.heuristic_connectivity),
+                                             tie_break=str(c.heuristic_tie_break))
             deadline = time.monotonic() + float(self.p["timeout"])
             res = self.build(request)
             while res.recorded_steps < self._published:
@@ -205,7 +207,7 @@ class LearnerNode(Node):
         provider = self._heuristic_from_node if self.p["use_heuristic_node"] else None
 
         def on_episode(r):
-            self.pub_episode.publish(conv.episode_msg(r, self.env.last_stamp_ns))
+            self.pub_episode.publish(conv.episode_msg(r, self.env.last_stamp_ns, self.goal))
             self.get_logger().info(f"{r.algorithm} session {r.session} episode {r.episode}: {r.steps} steps"
                                    f"{'' if r.reached_goal else ' (step cap)'}")
 

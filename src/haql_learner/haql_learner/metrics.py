@@ -11,7 +11,16 @@ from dataclasses import dataclass, field
 import numpy as np
 from haql_core.stats import T_TEST_NAME, describe, student_t_test
 
-__all__ = ["PAPER", "RunData", "TableRow", "episode_lengths_from_steps", "steps_matrix", "table_iii"]
+__all__ = [
+    "PAPER",
+    "OptimumRow",
+    "RunData",
+    "TableRow",
+    "episode_lengths_from_steps",
+    "optimum_rows",
+    "steps_matrix",
+    "table_iii",
+]
 
 PAPER = {
     "table_iii": {  # episode: (Q mean, Q std, HAQL mean, HAQL std, |T|, confidence level)
@@ -40,6 +49,10 @@ class RunData:
         source: where the data came from.
         walls: optional (occupied bool[rows, cols] with row 0 at the lowest y, resolution m, (origin_x, origin_y))
             of the arena, drawn under the figures.
+        optimal_paths: {(session, episode): float[n, 3]} noise-free optimal paths (x, y, theta) from the
+            episodes' start poses (:mod:`haql_learner.optimum`), drawn in Fig 24.
+        settings: run settings the optimum needs: ``map`` (map_server yaml, "" = default arena), the simulator's
+            ``translation_stop``, the learner's ``epsilon``; absent keys mean the defaults.
     """
 
     episodes: list[dict] = field(default_factory=list)
@@ -48,6 +61,8 @@ class RunData:
     paths: dict = field(default_factory=dict)
     source: str = ""
     walls: tuple | None = None
+    optimal_paths: dict = field(default_factory=dict)
+    settings: dict = field(default_factory=dict)
 
     def algorithms(self) -> list[str]:
         """Algorithms present, Q-learning first."""
@@ -133,3 +148,54 @@ def table_iii(q_steps: np.ndarray, haql_steps: np.ndarray, episodes=(5, 6, 7, 8,
 
 TEST_NAME = T_TEST_NAME
 """Name of the t-test used by :func:`table_iii`, for captions."""
+
+
+@dataclass(frozen=True)
+class OptimumRow:
+    """HAQL against the optimum in one episode (or pooled over several: ``episode = 0``).
+
+    Attributes:
+        episode: 1-based episode, 0 for the pooled row.
+        n: HAQL episodes with a known optimum.
+        v_star: mean V*, fewest noise-free actions from the episodes' start poses.
+        t_star: mean T*, expected actions of the optimal policy run epsilon-greedily.
+        haql_mean: mean HAQL steps of those episodes.
+        ratio: ``haql_mean / t_star``.
+        median_ratio: median over the episodes of ``steps / T*`` of each.
+        haql_max: the longest of those HAQL episodes.
+        over_300: HAQL episodes longer than 300 steps.
+    """
+
+    episode: int
+    n: int
+    v_star: float
+    t_star: float
+    haql_mean: float
+    ratio: float
+    median_ratio: float
+    haql_max: int
+    over_300: int
+
+
+def optimum_rows(episodes: list[dict], algorithm: str = "haql", which=(5, 6, 7, 8, 9)) -> list[OptimumRow]:
+    """Per-episode rows and a pooled row (``episode = 0``) of ``algorithm`` against V* and T*.
+
+    Uses the rows' ``optimal_steps`` and ``epsilon_greedy_steps`` (finite ones only); episodes without them are
+    left out.
+    """
+    def row(ep: int, rs: list[dict]) -> OptimumRow | None:
+        rs = [r for r in rs if np.isfinite(r.get("optimal_steps", np.nan))
+              and np.isfinite(r.get("epsilon_greedy_steps", np.nan))]
+        if not rs:
+            return None
+        steps = np.array([float(r["steps"]) for r in rs])
+        v = np.array([float(r["optimal_steps"]) for r in rs])
+        t = np.array([float(r["epsilon_greedy_steps"]) for r in rs])
+        return OptimumRow(ep, len(rs), float(v.mean()), float(t.mean()), float(steps.mean()),
+                          float(steps.mean() / t.mean()), float(np.median(steps / t)), int(steps.max()),
+                          int((steps > 300).sum()))
+
+    mine = [e for e in episodes if e["algorithm"] == algorithm]
+    out = [r for ep in which if (r := row(ep, [e for e in mine if int(e["episode"]) == ep])) is not None]
+    pooled = row(0, [e for e in mine if int(e["episode"]) in which])
+    return out + ([pooled] if pooled is not None else [])

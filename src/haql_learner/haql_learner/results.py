@@ -79,6 +79,22 @@ def _arena_walls(root: Path):
         return None
 
 
+def _settings(root: Path) -> dict:
+    """What the optimum needs from config.json: map, translation_stop, epsilon (absent = defaults)."""
+    try:
+        cfg = json.loads((root / "config.json").read_text())
+    except (OSError, ValueError):
+        return {}
+    out = {"map": cfg.get("map", "") or "", "env": cfg.get("env", "sim")}
+    if "translation_stop" in cfg.get("sim", {}):
+        out["translation_stop"] = cfg["sim"]["translation_stop"]
+    elif "sim" not in cfg:
+        out["translation_stop"] = "contact"  # results of versions before the setting stopped at contact
+    if "epsilon" in cfg.get("learner", {}):
+        out["epsilon"] = cfg["learner"]["epsilon"]
+    return out
+
+
 def load_results(root: Path) -> RunData:
     """Read every complete session under ``root/sessions``.
 
@@ -91,6 +107,7 @@ def load_results(root: Path) -> RunData:
         raise ValueError(f"{root}: no session results (expected {root}/sessions/<alg>_<k>.json)")
     data = RunData(source=str(root))
     data.walls = _arena_walls(root)
+    data.settings = _settings(root)
     for js in files:
         try:
             doc = json.loads(js.read_text())

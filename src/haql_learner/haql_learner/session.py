@@ -13,6 +13,7 @@ in-process (:mod:`haql_learner.driver`) or by the learner node, which plugs a RO
 
 from __future__ import annotations
 
+import math
 import time
 from collections.abc import Callable
 from dataclasses import dataclass, field
@@ -64,6 +65,7 @@ class EpisodeRecord:
     heuristic_active: bool
     ground_truth_in_goal: bool
     wall_seconds: float
+    start_truth: tuple[float, float, float] = (math.nan, math.nan, math.nan)
 
 
 @dataclass
@@ -89,6 +91,12 @@ class SessionResult:
     def steps(self) -> np.ndarray:
         """int64[episodes]: steps per episode."""
         return np.array([e.steps for e in self.episodes], dtype=np.int64)
+
+
+def heuristic_of(structure: StructureFromExploration, goal: GoalRegion, config: LearnerConfig) -> RobotHeuristic:
+    """pi^H of the session's records with the heuristic settings of ``config`` (in-process builder)."""
+    return build_robot_heuristic(structure, goal, config.visit_threshold, config.min_moves,
+                                 config.heuristic_connectivity, config.heuristic_tie_break)
 
 
 def _pose_row(o: Observation) -> list[float]:
@@ -117,8 +125,11 @@ def run_session(env: RobotEnvironment, config: LearnerConfig, rng: np.random.Gen
         on_heuristic: called when the HAQL heuristic is built.
         heuristic_provider: builds pi^H from the session's structure records (default
             :func:`build_robot_heuristic` in-process; the learner node asks the heuristic node instead).
-        checkpoint: if given, the learner state is saved there after every episode.
-        resume: continue from ``checkpoint`` if it exists (episodes already done are kept).
+        checkpoint: if given, the learner state (and the environment's, if it has ``get_state``) is saved there
+            after every episode.
+        resume: continue from ``checkpoint`` if it exists (episodes already done are kept). ``config`` applies to
+            the remaining episodes; resumed right after the heuristic was built, pi^H is rebuilt with it, so a
+            session can branch there into variants of the heuristic (scripts/robot_ablation.py).
     """
     space = space or StateSpace()
     goal = goal or GoalRegion()
@@ -132,19 +143,29 @@ def run_session(env: RobotEnvironment, config: LearnerConfig, rng: np.random.Gen
         if learner.config.algorithm != config.algorithm:
             raise ValueError(f"checkpoint {checkpoint} is for algorithm {learner.config.algorithm!r}, "
                              f"not {config.algorithm!r}")
+        learner.config = config  # the settings given now apply to the remaining episodes
+        if "env_state" in extra and hasattr(env, "set_state"):
+            env.set_state(extra["env_state"])
         structure.visits = arrays["visits"]
         structure.moves = arrays["moves"]
         structure.failures = arrays["failures"]
-        result.episodes = [EpisodeRecord(**e) for e in extra["episodes"]]
+        result.episodes = [EpisodeRecord(**{**e, "start_truth": tuple(e.get("start_truth", (math.nan,) * 3))})
+                           for e in extra["episodes"]]
         first_episode = len(result.episodes) + 1
-        if learner.policy is not None:
-            result.heuristic = build_robot_heuristic(structure, goal, config.visit_threshold, config.min_moves)
+        if config.algorithm == "haql" and first_episode == config.acceleration_episode:
+            # resumed right after the heuristic was built: build and install it with the settings given now
+            # (the same as the checkpoint's with unchanged settings: H comes from the checkpoint's Q)
+            result.heuristic = heuristic_of(structure, goal, config)
+            learner.install_heuristic(result.heuristic.policy)
+        elif learner.policy is not None:
+            result.heuristic = heuristic_of(structure, goal, config)
     result.learner = learner
     alg = config.algorithm
     for episode in range(first_episode, config.episodes + 1):
         t0 = time.perf_counter()
         active = learner.h is not None
         obs = env.reset()
+        start = tuple(float(v) for v in obs.truth)
         structure.start_episode(obs.estimate[0], obs.estimate[1])
         s = space.state(*obs.estimate)
         keep = episode in record_paths
@@ -175,7 +196,7 @@ def run_session(env: RobotEnvironment, config: LearnerConfig, rng: np.random.Gen
             if reached or (config.max_steps and steps >= config.max_steps):
                 break
         rec = EpisodeRecord(alg, session, episode, steps, total, reached, not reached, active,
-                            goal.contains(obs.truth[0], obs.truth[1]), time.perf_counter() - t0)
+                            goal.contains(obs.truth[0], obs.truth[1]), time.perf_counter() - t0, start)
         result.episodes.append(rec)
         if keep:
             result.paths[episode] = np.asarray(path, dtype=np.float64)
@@ -183,12 +204,15 @@ def run_session(env: RobotEnvironment, config: LearnerConfig, rng: np.random.Gen
             if heuristic_provider is not None:
                 result.heuristic = heuristic_provider(structure)
             else:
-                result.heuristic = build_robot_heuristic(structure, goal, config.visit_threshold, config.min_moves)
+                result.heuristic = heuristic_of(structure, goal, config)
             learner.install_heuristic(result.heuristic.policy)
             if on_heuristic is not None:
                 on_heuristic(result.heuristic)
         if checkpoint is not None:
-            learner.save(checkpoint, extra={"episodes": [r.__dict__ for r in result.episodes]},
+            extra = {"episodes": [r.__dict__ for r in result.episodes]}
+            if hasattr(env, "get_state"):
+                extra["env_state"] = env.get_state()
+            learner.save(checkpoint, extra=extra,
                          arrays={"visits": structure.visits, "moves": structure.moves,
                                  "failures": structure.failures})
         if on_episode is not None:  # after the checkpoint: a reported episode is never run again on resume

@@ -124,6 +124,18 @@ class SimulatedRobot:
                            truth=(float(t.x), float(t.y), float(t.theta)), bumped=bool(r.bumped),
                            stamp_ns=int(r.time_ns), converged=bool(getattr(est, "converged", True)))
 
+    def get_state(self) -> dict:
+        """State to continue from at an episode boundary: the simulator's streams and clock.
+
+        The filter needs nothing: every reset re-initialises it globally and its randomness is keyed by the
+        sensor stamps (:meth:`MonteCarloLocalization.update`).
+        """
+        return {"sim": self.sim.get_state()}
+
+    def set_state(self, state: dict) -> None:
+        """Restore :meth:`get_state` (the next call must be :meth:`reset`)."""
+        self.sim.set_state(state["sim"])
+
     def reset(self) -> Observation:
         """Random pose, global re-initialisation of MCL, first estimate."""
         return self._observe(self.sim.reset(), reset=True)

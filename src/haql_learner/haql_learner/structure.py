@@ -26,13 +26,51 @@ import numpy as np
 
 from .state import StateSpace
 
-__all__ = ["DIRECTION_ANGLES", "DIRECTION_OFFSETS", "StructureFromExploration"]
+__all__ = [
+    "DIAGONAL_ANGLES",
+    "DIAGONAL_OFFSETS",
+    "DIRECTION_ANGLES",
+    "DIRECTION_OFFSETS",
+    "StructureFromExploration",
+    "diagonal_passable",
+]
 
 DIRECTION_OFFSETS = ((1, 0), (0, 1), (-1, 0), (0, -1))
 """(dx, dy) cell offsets of the four move directions: 0 = +x (east), 1 = +y (north), 2 = -x, 3 = -y."""
 
 DIRECTION_ANGLES = (0.0, math.pi / 2.0, math.pi, -math.pi / 2.0)
 """Map-frame angle (radians) of each move direction."""
+
+DIAGONAL_OFFSETS = ((1, 1), (-1, 1), (-1, -1), (1, -1))
+"""(dx, dy) cell offsets of the four diagonal moves: NE, NW, SW, SE (directions 4-7 of an 8-connected grid)."""
+
+DIAGONAL_ANGLES = (math.pi / 4.0, 3.0 * math.pi / 4.0, -3.0 * math.pi / 4.0, -math.pi / 4.0)
+"""Map-frame angle (radians) of each diagonal move."""
+
+
+def diagonal_passable(passable: np.ndarray) -> np.ndarray:
+    """Diagonal edges of a 4-connected passability graph: bool[cells_y, cells_x, 4] in :data:`DIAGONAL_OFFSETS` order.
+
+    A diagonal from a cell to its corner neighbour is passable only when both side cells are passable from
+    both ends, i.e. all four side edges of the 2 x 2 block are passable: the move never cuts the corner of a
+    wall (or of an unexplored cell).
+    """
+    ny, nx = passable.shape[:2]
+    out = np.zeros((ny, nx, 4), dtype=bool)
+    for j, (dx, dy) in enumerate(DIAGONAL_OFFSETS):
+        ex = DIRECTION_OFFSETS.index((dx, 0))
+        ey = DIRECTION_OFFSETS.index((0, dy))
+        for iy in range(ny):
+            jy = iy + dy
+            if not 0 <= jy < ny:
+                continue
+            for ix in range(nx):
+                jx = ix + dx
+                if not 0 <= jx < nx:
+                    continue
+                out[iy, ix, j] = bool(passable[iy, ix, ex] and passable[iy, jx, ey]
+                                      and passable[iy, ix, ey] and passable[jy, ix, ex])
+    return out
 
 
 def direction_of_angle(theta: float) -> int:

@@ -133,6 +133,11 @@ class SimConfig:
     wheel_max_torque: float = _f(3.0, "dynamic: torque limit of each wheel motor (N m)", 0.1, 50.0)
     wheel_friction: float = _f(0.9, "dynamic: wheel-floor lateral friction coefficient", 0.05, 2.0, read_only=True)
     reset_clearance: float = _f(0.05, "minimum gap between the robot and any wall at a random reset (m)", 0.0, 2.0)
+    translation_stop: str = _f("contact", "where AHEAD/BACK stop before an obstacle: 'contact' (at the first touch "
+                               "of the footprint, where the rectangular body may be unable to turn: 'allowing it to "
+                               "get immobilized', Sec. 6.3) or 'turnable' (while the robot can still turn in place: "
+                               "the circle around its footprint stays off the walls); both report bumped",
+                               choices=("contact", "turnable"))
 
     @classmethod
     def describe(cls) -> dict[str, dict]:
@@ -309,6 +314,28 @@ class Simulator:
         if self._drive is not None:
             self._drive.cfg = config
 
+    def get_state(self) -> dict:
+        """JSON-able state of the random streams and the clock (kinematic backend), for :meth:`set_state`.
+
+        Together with a reset right after :meth:`set_state`, a restored simulator continues exactly as the
+        original would have from its next reset (the pose itself is not kept: a reset replaces it).
+
+        Raises:
+            SimError: the dynamic backend (its physics state is not captured).
+        """
+        if self._drive is not None:
+            raise SimError("get_state: only the kinematic backend can be saved")
+        rngs = (self._rng_reset, self._rng_act, self._rng_odom, self._rng_sonar)
+        return {"rngs": [r.bit_generator.state for r in rngs], "time_ns": int(self._time_ns), "step": int(self.step)}
+
+    def set_state(self, state: dict) -> None:
+        """Restore what :meth:`get_state` returned (then :meth:`reset` before acting)."""
+        for r, st in zip((self._rng_reset, self._rng_act, self._rng_odom, self._rng_sonar), state["rngs"],
+                         strict=True):
+            r.bit_generator.state = st
+        self._time_ns, self.step = int(state["time_ns"]), int(state["step"])
+        self._has_pose = False
+
     def reset(self, pose: Pose2D | None = None) -> ActionResult:
         """Place the robot at ``pose`` or at a random collision-free pose; odometry restarts there.
 
@@ -446,61 +473,71 @@ class Simulator:
                 return Pose2D(float(x), float(y), float(th))
         raise SimError(f"{m.source or 'map'}: no collision-free pose with {need:.2f} m clearance found")
 
+    def stop_radius(self, x: float, y: float) -> float:
+        """Body radius that ends a translation from ``(x, y)`` (:meth:`World.stop_radius` of ``translation_stop``)."""
+        return self._world.stop_radius(self.config.translation_stop, x, y)
+
     def _kinematic(self, act: MacroAction):
         """Sweep the body along the commanded path; stop at the first contact (bisection)."""
         cfg, w = self.config, self._world
         x0, y0, t0 = self._true
         dh = cfg.actuation_heading_std * self._rng_act.standard_normal()
-        if act in (MacroAction.AHEAD, MacroAction.BACK):
+        translating = act in (MacroAction.AHEAD, MacroAction.BACK)
+        if translating:
             d = max(0.0, cfg.step_distance + cfg.actuation_distance_std * self._rng_act.standard_normal())
-            sign = 1.0 if act == MacroAction.AHEAD else -1.0
+            sign, turn = (1.0 if act == MacroAction.AHEAD else -1.0), 0.0
+        else:
+            d, sign, turn = 0.0, 0.0, (cfg.turn_angle if act == MacroAction.TURN_LEFT else -cfg.turn_angle)
+        radius = self.stop_radius(x0, y0) if translating else 0.0
+        if cfg.query_engine == "boxes":
+            s_free, dx, dy, dt, length = kernels.macro_action_motion(
+                x0, y0, t0, sign, d, dh, turn, cfg.substep_distance, cfg.substep_angle, cfg.contact_tolerance,
+                robot.BODY_LENGTH / 2, robot.BODY_WIDTH / 2, radius, w.clearance, w.map.origin[0], w.map.origin[1],
+                w.map.resolution, w.boxes,
+            )
+        else:
+            s_free, dx, dy, dt, length = self._pybullet_motion(x0, y0, t0, sign, d, dh, turn, radius)
+        bumped = s_free < 1.0
+        x, y, t = x0 + s_free * dx, y0 + s_free * dy, t0 + s_free * dt
+        if translating:
+            duration = _profile_time(s_free * length, cfg.linear_speed, cfg.linear_accel)
+        else:
+            duration = _profile_time(s_free * abs(dt), cfg.angular_speed, cfg.angular_accel)
+        return (x, y, odometry.wrap_angle(t)), bumped, duration
+
+    def _pybullet_motion(self, x0, y0, t0, sign, d, dh, turn, radius):
+        """:func:`kernels.macro_action_motion` with pybullet contact queries (the reference engine)."""
+        cfg, w = self.config, self._world
+        if sign != 0.0:
             h = t0 + dh / 2
-            dx, dy = sign * d * math.cos(h), sign * d * math.sin(h)
-
-            def pose(s: float):
-                return x0 + s * dx, y0 + s * dy, t0 + s * dh
-
+            dx, dy, dt = sign * d * math.cos(h), sign * d * math.sin(h), dh
             length, sweep = d, d
             n = max(1, math.ceil(d / cfg.substep_distance))
         else:
-            ang = (cfg.turn_angle if act == MacroAction.TURN_LEFT else -cfg.turn_angle) + dh
-
-            def pose(s: float):
-                return x0, y0, t0 + s * ang
-
-            length, sweep = abs(ang) * robot.CIRCUMSCRIBED_RADIUS, 0.0
-            n = max(1, math.ceil(abs(ang) / cfg.substep_angle))
-        s_free, bumped = 1.0, False
+            dx, dy, dt = 0.0, 0.0, turn + dh
+            length, sweep = abs(dt) * robot.CIRCUMSCRIBED_RADIUS, 0.0
+            n = max(1, math.ceil(abs(dt) / cfg.substep_angle))
         if w.clearance_at(x0, y0) > robot.CIRCUMSCRIBED_RADIUS + sweep + 0.01:
-            pass  # the whole motion stays clear of every wall
-        elif cfg.query_engine == "boxes":
-            dx_, dy_, dt_ = pose(1.0)
-            s_free = kernels.sweep_free_fraction(
-                x0, y0, t0, dx_ - x0, dy_ - y0, dt_ - t0, n, length, cfg.contact_tolerance,
-                robot.BODY_LENGTH / 2, robot.BODY_WIDTH / 2, w.boxes,
-            )
-            bumped = s_free < 1.0
-        else:
-            s_prev = 0.0
-            for k in range(1, n + 1):
-                s = k / n
-                if w.collides(*pose(s)):
-                    lo, hi = s_prev, s
-                    while (hi - lo) * length > cfg.contact_tolerance:
-                        mid = 0.5 * (lo + hi)
-                        if w.collides(*pose(mid)):
-                            hi = mid
-                        else:
-                            lo = mid
-                    s_free, bumped = lo, True
-                    break
-                s_prev = s
-        x, y, t = pose(s_free)
-        if act in (MacroAction.AHEAD, MacroAction.BACK):
-            duration = _profile_time(s_free * length, cfg.linear_speed, cfg.linear_accel)
-        else:
-            duration = _profile_time(s_free * abs(ang), cfg.angular_speed, cfg.angular_accel)
-        return (x, y, odometry.wrap_angle(t)), bumped, duration
+            return 1.0, dx, dy, dt, length  # the whole motion stays clear of every wall
+
+        def hits(s: float) -> bool:
+            x, y, t = x0 + s * dx, y0 + s * dy, t0 + s * dt
+            return bool(kernels.disc_hits_boxes(x, y, radius, w.boxes)) if radius > 0.0 else w.collides(x, y, t)
+
+        s_prev = 0.0
+        for k in range(1, n + 1):
+            s = k / n
+            if hits(s):
+                lo, hi = s_prev, s
+                while (hi - lo) * length > cfg.contact_tolerance:
+                    mid = 0.5 * (lo + hi)
+                    if hits(mid):
+                        hi = mid
+                    else:
+                        lo = mid
+                return lo, dx, dy, dt, length
+            s_prev = s
+        return 1.0, dx, dy, dt, length
 
 
 def _default_map_path() -> Path:

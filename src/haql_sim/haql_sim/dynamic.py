@@ -4,7 +4,8 @@ Each macro-action is a rest-to-rest trapezoidal velocity profile (``linear_speed
 ``angular_speed``/``angular_accel``) commanded to the two wheel velocity motors (torque limit
 ``wheel_max_torque``) at ``physics_rate`` Hz. The action ends when the wheel encoders report the commanded
 distance or angle (closed loop on the encoders, like a real P2DX), so slip shows up as a difference between
-the commanded and the true motion; the first contact with a wall stops the motors and sets ``bumped``.
+the commanded and the true motion; the first contact with a wall stops the motors and sets ``bumped``, and
+so does, with ``translation_stop = turnable``, a wall within the turning circle plus the braking distance.
 """
 
 from __future__ import annotations
@@ -13,7 +14,7 @@ import math
 
 import pybullet as pb
 
-from . import robot
+from . import kernels, robot
 from .world import World
 
 __all__ = ["DynamicDrive"]
@@ -85,6 +86,8 @@ class DynamicDrive:
         self._enc = list(self.w.base_pose())
         self._enc_prev = (l0, r0)
         v, steps, bumped = 0.0, 0, False
+        x0, y0, _ = self._enc
+        radius = self.w.stop_radius(cfg.translation_stop, x0, y0) if linear else 0.0
         max_steps = int(_MAX_ACTION_TIME / self.dt)
         while steps < max_steps:
             left, right = self._enc_prev
@@ -99,7 +102,7 @@ class DynamicDrive:
             pb.stepSimulation(physicsClientId=cid)
             self._integrate_encoders()
             steps += 1
-            if self._blocked(lin, ang):
+            if self._blocked(lin, ang) or (radius > 0.0 and self._within(radius + v * v / (2.0 * amax))):
                 bumped = True
                 break
         self._command(0.0, 0.0)
@@ -111,6 +114,11 @@ class DynamicDrive:
             if math.hypot(lin[0], lin[1]) < _REST_SPEED and abs(ang[2]) < _REST_SPEED:
                 break
         return self.w.base_pose(), bumped, steps * self.dt, (self._enc[0], self._enc[1], self._enc[2])
+
+    def _within(self, radius: float) -> bool:
+        """True if a wall is within ``radius`` of the true axle midpoint (the turnable stop, braking included)."""
+        x, y, _ = self.w.base_pose()
+        return bool(kernels.disc_hits_boxes(x, y, radius, self.w.boxes))
 
     def _integrate_encoders(self) -> None:
         """Advance the encoder dead-reckoning pose by the wheel rotation of the last physics step."""

@@ -17,8 +17,13 @@ from numba import njit
 __all__ = [
     "apply_sonar_noise",
     "apply_sonar_noise_numpy",
+    "body_hits_boxes",
+    "clearance_lookup",
+    "disc_hits_boxes",
+    "disc_hits_boxes_numpy",
     "footprint_hits_boxes",
     "footprint_hits_boxes_numpy",
+    "macro_action_motion",
     "odometry_step",
     "ray_box_fractions",
     "ray_box_fractions_numpy",
@@ -209,30 +214,106 @@ def footprint_hits_boxes_numpy(x, y, theta, half_length, half_width, boxes) -> b
 
 
 @njit(cache=True)
+def disc_hits_boxes(x: float, y: float, radius: float, boxes: np.ndarray) -> bool:
+    """True if the disc of ``radius`` centred at ``(x, y)`` touches any axis-aligned box (touching counts)."""
+    r2 = radius * radius
+    for b in range(boxes.shape[0]):
+        dx = max(boxes[b, 0] - x, 0.0, x - boxes[b, 2])
+        dy = max(boxes[b, 1] - y, 0.0, y - boxes[b, 3])
+        if dx * dx + dy * dy <= r2:
+            return True
+    return False
+
+
+def disc_hits_boxes_numpy(x, y, radius, boxes) -> bool:
+    """Plain-numpy reference of :func:`disc_hits_boxes`."""
+    b = np.asarray(boxes, dtype=np.float64).reshape(-1, 4)
+    dx = np.maximum.reduce([b[:, 0] - x, np.zeros(len(b)), x - b[:, 2]])
+    dy = np.maximum.reduce([b[:, 1] - y, np.zeros(len(b)), y - b[:, 3]])
+    return bool(np.any(dx * dx + dy * dy <= radius * radius))
+
+
+@njit(cache=True)
+def body_hits_boxes(x: float, y: float, theta: float, half_length: float, half_width: float, radius: float,
+                    boxes: np.ndarray) -> bool:
+    """The footprint test (``radius <= 0``) or the disc test of ``radius`` (the turn-clear body, ``radius > 0``)."""
+    if radius > 0.0:
+        return disc_hits_boxes(x, y, radius, boxes)
+    return footprint_hits_boxes(x, y, theta, half_length, half_width, boxes)
+
+
+@njit(cache=True)
 def sweep_free_fraction(x0: float, y0: float, t0: float, dx: float, dy: float, dtheta: float, n: int,
                         length: float, tol: float, half_length: float, half_width: float,
-                        boxes: np.ndarray) -> float:
+                        boxes: np.ndarray, radius: float = 0.0) -> float:
     """Largest fraction ``s`` of the motion ``pose(s) = (x0 + s dx, y0 + s dy, t0 + s dtheta)`` that is free.
 
-    The path is checked at ``n`` equally spaced sub-steps; at the first contact the free fraction is found by
-    bisection until the bracket is shorter than ``tol`` (in units of ``length``, the path length in metres).
-    Returns 1.0 when the whole motion is free.
+    The body is the rectangular footprint, or with ``radius > 0`` the disc of that radius (a robot that keeps
+    the clearance to turn in place). The path is checked at ``n`` equally spaced sub-steps; at the first
+    contact the free fraction is found by bisection until the bracket is shorter than ``tol`` (in units of
+    ``length``, the path length in metres). Returns 1.0 when the whole motion is free.
     """
     s_prev = 0.0
     for k in range(1, n + 1):
         s = k / n
-        if footprint_hits_boxes(x0 + s * dx, y0 + s * dy, t0 + s * dtheta, half_length, half_width, boxes):
+        if body_hits_boxes(x0 + s * dx, y0 + s * dy, t0 + s * dtheta, half_length, half_width, radius, boxes):
             lo, hi = s_prev, s
             while (hi - lo) * length > tol:
                 mid = 0.5 * (lo + hi)
-                if footprint_hits_boxes(x0 + mid * dx, y0 + mid * dy, t0 + mid * dtheta, half_length,
-                                        half_width, boxes):
+                if body_hits_boxes(x0 + mid * dx, y0 + mid * dy, t0 + mid * dtheta, half_length, half_width,
+                                   radius, boxes):
                     hi = mid
                 else:
                     lo = mid
             return lo
         s_prev = s
     return 1.0
+
+
+@njit(cache=True)
+def clearance_lookup(x: float, y: float, clearance: np.ndarray, origin_x: float, origin_y: float,
+                     resolution: float) -> float:
+    """``World.clearance_at``: the clearance grid's lower bound at ``(x, y)``; -1 outside the grid."""
+    j = math.floor((x - origin_x) / resolution)
+    i = math.floor((y - origin_y) / resolution)
+    if not (0 <= i < clearance.shape[0] and 0 <= j < clearance.shape[1]):
+        return -1.0
+    return clearance[i, j]
+
+
+@njit(cache=True)
+def macro_action_motion(x0: float, y0: float, t0: float, translation: float, distance: float,
+                        heading_error: float, turn: float, substep_distance: float, substep_angle: float,
+                        tol: float, half_length: float, half_width: float, stop_radius: float,
+                        clearance: np.ndarray, origin_x: float, origin_y: float, resolution: float,
+                        boxes: np.ndarray):
+    """One kinematic macro-action: the motion ``pose(s) = (x0 + s dx, y0 + s dy, t0 + s dt)`` and its free part.
+
+    ``translation`` is +1 (AHEAD) or -1 (BACK) for a move of ``distance`` metres with the heading drifting by
+    ``heading_error`` (the move follows the mean heading), 0 for a turn of ``turn + heading_error`` radians.
+    Translations sweep the footprint, or with ``stop_radius > 0`` the disc of that radius (``turnable``); a
+    start whose clearance exceeds the whole sweep skips the test. The reference is the simulator's
+    ``query_engine="pybullet"`` path (tests/sim: both engines give the same trajectories).
+
+    Returns:
+        ``(s_free, dx, dy, dt, length)``: the free fraction (1.0 when nothing is hit), the full motion and its
+        path length in metres (the turn's is the arc of the circumscribed circle).
+    """
+    circ = math.hypot(half_length, half_width)
+    if translation != 0.0:
+        h = t0 + heading_error / 2
+        dx, dy, dt = translation * distance * math.cos(h), translation * distance * math.sin(h), heading_error
+        length, sweep, radius = distance, distance, stop_radius
+        n = max(1, int(math.ceil(distance / substep_distance)))
+    else:
+        dx, dy, dt = 0.0, 0.0, turn + heading_error
+        length, sweep, radius = abs(dt) * circ, 0.0, 0.0
+        n = max(1, int(math.ceil(abs(dt) / substep_angle)))
+    if clearance_lookup(x0, y0, clearance, origin_x, origin_y, resolution) > circ + sweep + 0.01:
+        return 1.0, dx, dy, dt, length  # the whole motion stays clear of every wall
+    s = sweep_free_fraction(x0, y0, t0, (x0 + dx) - x0, (y0 + dy) - y0, (t0 + dt) - t0, n, length, tol,
+                            half_length, half_width, boxes, radius)
+    return s, dx, dy, dt, length
 
 
 @njit(cache=True)
@@ -297,3 +378,129 @@ def odometry_step(before: np.ndarray, after: np.ndarray, odom: np.ndarray, cov: 
     new_odom[1] = odom[1] + t * s
     new_odom[2] = _wrap(h + r2)
     return new_odom, new_cov
+
+
+# ------------------------------------------------------------------------------------- optimum lattice
+# Kernels of haql_sim.optimum: the noise-free macro-actions over a pose lattice (nodes at cell centres of a
+# ``resolution`` grid, ``headings`` equally spaced headings). Their reference is the simulator itself:
+# tests/sim check the lattice values against plain searches with Simulator.execute on small maps.
+GOAL_NODE = -1
+"""Successor code of a lattice transition that ends inside the goal region."""
+NO_NODE = -2
+"""Successor code of a transition whose end has no collision-free node nearby (treated as staying put)."""
+
+
+@njit(cache=True)
+def noise_free_action(x: float, y: float, t: float, action: int, step_distance: float, turn_angle: float,
+                      substep_distance: float, substep_angle: float, tol: float, half_length: float,
+                      half_width: float, turnable: bool, clearance: np.ndarray, cox: float, coy: float,
+                      cres: float, boxes: np.ndarray):
+    """End pose ``(x, y, theta)`` of a macro-action (0 AHEAD, 1 BACK, 2 TURN_LEFT, 3 TURN_RIGHT) without noise."""
+    circ = math.hypot(half_length, half_width)
+    if action < 2:
+        sign, turn = (1.0 if action == 0 else -1.0), 0.0
+        radius = circ if turnable and not disc_hits_boxes(x, y, circ, boxes) else 0.0
+    else:
+        sign, turn, radius = 0.0, (turn_angle if action == 2 else -turn_angle), 0.0
+    s, dx, dy, dt, _ = macro_action_motion(x, y, t, sign, step_distance, 0.0, turn, substep_distance,
+                                           substep_angle, tol, half_length, half_width, radius, clearance,
+                                           cox, coy, cres, boxes)
+    return x + s * dx, y + s * dy, _wrap(t + s * dt)
+
+
+@njit(cache=True)
+def lattice_node(x: float, y: float, t: float, nx: int, ny: int, nh: int, ox: float, oy: float, res: float,
+                 valid: np.ndarray) -> int:
+    """Nearest collision-free lattice node of a pose (among the 2 x 2 surrounding positions), or ``NO_NODE``."""
+    k = int(round(t / (2.0 * math.pi / nh))) % nh
+    fx, fy = (x - ox) / res - 0.5, (y - oy) / res - 0.5
+    ix0, iy0 = int(math.floor(fx)), int(math.floor(fy))
+    best, best_d = NO_NODE, 1e300
+    for ix in (ix0, ix0 + 1):
+        for iy in (iy0, iy0 + 1):
+            if 0 <= ix < nx and 0 <= iy < ny and valid[iy, ix, k]:
+                d = (ix - fx) ** 2 + (iy - fy) ** 2
+                if d < best_d:
+                    best, best_d = (iy * nx + ix) * nh + k, d
+    return best
+
+
+@njit(cache=True)
+def lattice_transitions(nx: int, ny: int, nh: int, ox: float, oy: float, res: float, valid: np.ndarray,
+                        step_distance: float, turn_angle: float, substep_distance: float, substep_angle: float,
+                        tol: float, half_length: float, half_width: float, turnable: bool, clearance: np.ndarray,
+                        cox: float, coy: float, cres: float, boxes: np.ndarray, goal: np.ndarray) -> np.ndarray:
+    """int32[nodes, 4]: successor node of every action from every valid node (``GOAL_NODE``, ``NO_NODE``)."""
+    out = np.full((ny * nx * nh, 4), NO_NODE, dtype=np.int32)
+    for iy in range(ny):
+        for ix in range(nx):
+            x, y = ox + (ix + 0.5) * res, oy + (iy + 0.5) * res
+            for k in range(nh):
+                if not valid[iy, ix, k]:
+                    continue
+                t = _wrap(k * 2.0 * math.pi / nh)
+                node = (iy * nx + ix) * nh + k
+                for a in range(4):
+                    x1, y1, t1 = noise_free_action(x, y, t, a, step_distance, turn_angle, substep_distance,
+                                                   substep_angle, tol, half_length, half_width, turnable,
+                                                   clearance, cox, coy, cres, boxes)
+                    if goal[0] <= x1 <= goal[1] and goal[2] <= y1 <= goal[3]:
+                        out[node, a] = GOAL_NODE
+                    else:
+                        out[node, a] = lattice_node(x1, y1, t1, nx, ny, nh, ox, oy, res, valid)
+    return out
+
+
+@njit(cache=True)
+def lattice_values(succ: np.ndarray, unreachable: int) -> np.ndarray:
+    """int32[nodes]: fewest actions to the goal (``unreachable`` where none), by Gauss-Seidel relaxation."""
+    n = succ.shape[0]
+    v = np.full(n, unreachable, dtype=np.int32)
+    changed = True
+    while changed:
+        changed = False
+        for s in range(n - 1, -1, -1):
+            best = unreachable
+            for a in range(4):
+                j = succ[s, a]
+                c = 0 if j == GOAL_NODE else (v[j] if j >= 0 else unreachable)
+                if c < best:
+                    best = c
+            if best < unreachable and best + 1 < v[s]:
+                v[s] = best + 1
+                changed = True
+    return v
+
+
+@njit(cache=True)
+def lattice_epsilon_greedy_steps(succ: np.ndarray, v: np.ndarray, unreachable: int, epsilon: float,
+                                 tol: float, max_sweeps: int) -> np.ndarray:
+    """float64[nodes]: expected actions to the goal of the optimal policy run epsilon-greedily.
+
+    With probability ``1 - epsilon`` the greedy action (the first with the smallest value), otherwise a uniformly
+    random one of the four (Eq. (10)); a random action into a node with no route to the goal, or with no node,
+    stays put. Policy evaluation by Gauss-Seidel sweeps until the largest change is below ``tol``.
+    """
+    n = succ.shape[0]
+    t = np.zeros(n)
+    for _ in range(max_sweeps):
+        delta = 0.0
+        for s in range(n - 1, -1, -1):
+            if v[s] >= unreachable:
+                continue
+            best, total, g_val = unreachable + 1, 0.0, 0.0
+            for a in range(4):
+                j = succ[s, a]
+                c = 0 if j == GOAL_NODE else (v[j] if j >= 0 else unreachable)
+                val = 0.0 if j == GOAL_NODE else (t[j] if (j >= 0 and v[j] < unreachable) else t[s])
+                total += val
+                if c < best:  # the greedy action: the first with the smallest value
+                    best, g_val = c, val
+            new = 1.0 + (1.0 - epsilon) * g_val + epsilon * total / 4.0
+            d = abs(new - t[s])
+            if d > delta:
+                delta = d
+            t[s] = new
+        if delta < tol:
+            break
+    return t

@@ -18,7 +18,7 @@ import numpy as np
 from haql_core.occupancy_map import OccupancyMap
 from scipy import ndimage
 
-from . import robot
+from . import kernels, robot
 
 
 @contextlib.contextmanager
@@ -172,6 +172,18 @@ class World:
         if not (0 <= i < self._rows and 0 <= j < self._cols):
             return -1.0
         return self._clearance_list[i][j]
+
+    def stop_radius(self, rule: str, x: float, y: float) -> float:
+        """Radius of the body that ends a translation started at ``(x, y)`` under ``SimConfig.translation_stop``.
+
+        ``turnable``: the circumscribed circle, so the robot stops while it can still turn in place; 0 (the
+        rectangular footprint, stop at contact) for ``contact``, and also when the circle already touches a wall
+        at the start (a pose placed there by hand), so such a robot can still move as with ``contact``.
+        """
+        r = robot.CIRCUMSCRIBED_RADIUS
+        if rule != "turnable" or kernels.disc_hits_boxes(x, y, r, self.boxes):
+            return 0.0
+        return r
 
     def place(self, x: float, y: float, theta: float, z: float = 0.0) -> None:
         """Move the robot's base_link frame to a planar pose (no physics)."""
