@@ -7,6 +7,7 @@
   <maintainer email="dev@haql.local">HAQL developers</maintainer>
   <license>Apache-2.0</license>
 
+  <exec_depend>haql_core</exec_depend>
   <exec_depend>rclpy</exec_depend>
   <exec_depend>ament_index_python</exec_depend>
   <exec_depend>python3-mcap</exec_depend>

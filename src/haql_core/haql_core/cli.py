@@ -22,6 +22,7 @@ from pathlib import Path
 
 import numpy as np
 
+from .cli_errors import cli_main
 from .gridworld import GridWorld, MapError, MapWarning
 from .session import LearnerParams, run_learning
 
@@ -46,15 +47,31 @@ def packaged_map(name: str) -> Path:
     return Path(str(resources.files("haql_core").joinpath("maps", name)))
 
 
-def load_world(path, kind: str = "auto") -> GridWorld:
-    """Load a thick-wall map or a thin-wall maze; ``kind="auto"`` treats a file starting with ``+`` as a maze."""
+MAX_MAP_CELLS = 1_000_000
+"""Largest grid map (rows x columns of the file) the CLI runs without ``--force``: 1000 x 1000 cells (the paper's
+largest map is 55 x 55); a 5000 x 5000 map needs gigabytes and minutes per episode."""
+
+
+def load_world(path, kind: str = "auto", force: bool = True) -> GridWorld:
+    """Load a thick-wall map or a thin-wall maze; ``kind="auto"`` treats a file starting with ``+`` as a maze.
+
+    Raises:
+        UserError: the file is larger than :data:`MAX_MAP_CELLS` and ``force`` is False.
+    """
     p = Path(path)
+    try:
+        text = p.read_text(encoding="utf-8")
+    except (OSError, UnicodeDecodeError):
+        text = ""  # GridWorld.load names the file and the problem
     if kind == "auto":
-        try:
-            head = p.read_text(encoding="utf-8").lstrip("\ufeff \t\r\n")[:1]
-        except OSError:
-            head = ""
-        kind = "maze" if head == "+" else "thick"
+        kind = "maze" if text.lstrip("\ufeff \t\r\n")[:1] == "+" else "thick"
+    lines = text.splitlines()
+    cells = len(lines) * max((len(line) for line in lines), default=0)
+    if kind == "maze":
+        cells //= 2
+    if cells > MAX_MAP_CELLS and not force:
+        raise UserError(f"{path}: map of about {cells:,} cells is larger than the limit of {MAX_MAP_CELLS:,} "
+                        "(it would need gigabytes of memory); pass --force to run it anyway")
     return GridWorld.load_maze(p) if kind == "maze" else GridWorld.load(p)
 
 
@@ -206,8 +223,10 @@ def build_parser() -> argparse.ArgumentParser:
     _add_learner_args(p)
     p.add_argument("--json", action="store_true", help="print one JSON object")
     p.add_argument(
-        "--progress", action="store_true", help="show a progress bar on stderr"
+        "--progress", action=argparse.BooleanOptionalAction, default=None,
+        help="progress bar on stderr (default: only when stderr is a terminal)",
     )
+    p.add_argument("--force", action="store_true", help=f"run maps larger than {MAX_MAP_CELLS:,} cells")
     p.set_defaults(func=cmd_learn)
 
     p = sub.add_parser("bench", help="env-steps/s of the compiled kernels on one core")
@@ -220,6 +239,7 @@ def build_parser() -> argparse.ArgumentParser:
     )
     p.add_argument("--seed", type=_int_min(0), default=0)
     p.add_argument("--json", action="store_true")
+    p.add_argument("--force", action="store_true", help=f"run maps larger than {MAX_MAP_CELLS:,} cells")
     p.set_defaults(func=cmd_bench)
 
     p = sub.add_parser("fig61", help="figures and numbers of Sec. 6.1 (Figs. 4-9)")
@@ -241,6 +261,7 @@ def build_parser() -> argparse.ArgumentParser:
         help="iterations shown in Figs. 6-7 (paper: 24)",
     )
     p.add_argument("--seed", type=_int_min(0), default=0)
+    p.add_argument("--force", action="store_true", help=f"run maps larger than {MAX_MAP_CELLS:,} cells")
     p.set_defaults(func=cmd_fig61)
 
     try:
@@ -255,7 +276,7 @@ def build_parser() -> argparse.ArgumentParser:
 # ----------------------------------------------------------------------------- commands
 def cmd_learn(args) -> int:
     """``haql-grid learn``."""
-    world = load_world(args.map, args.map_kind)
+    world = load_world(args.map, args.map_kind, force=args.force)
     params = _params(args)
     res = run_learning(
         world,
@@ -265,7 +286,7 @@ def cmd_learn(args) -> int:
         args.episodes,
         args.accel_episode,
         args.seed,
-        progress=args.progress,
+        progress=sys.stderr.isatty() if args.progress is None else args.progress,
     )
     out = {
         "map": str(args.map),
@@ -311,7 +332,7 @@ def cmd_bench(args) -> int:
     from .bench import run_benchmark
 
     world = load_world(
-        args.map if args.map else packaged_map("room55.txt"), args.map_kind
+        args.map if args.map else packaged_map("room55.txt"), args.map_kind, force=args.force
     )
     res = run_benchmark(world, seconds=args.seconds, seed=args.seed)
     res["map"] = str(args.map if args.map else "room55.txt (packaged)")
@@ -334,7 +355,7 @@ def cmd_fig61(args) -> int:
     from .fig61 import run_fig61
 
     world = load_world(
-        args.map if args.map else packaged_map("room25.txt"), args.map_kind
+        args.map if args.map else packaged_map("room25.txt"), args.map_kind, force=args.force
     )
     summary = run_fig61(
         world,
@@ -361,6 +382,7 @@ def cmd_fig61(args) -> int:
     return 0
 
 
+@cli_main(PROG)
 def main(argv=None) -> int:
     """Entry point of ``haql-grid``; returns the process exit code."""
     parser = build_parser()

@@ -139,14 +139,18 @@ def load_map(yaml_path: str | Path) -> OccupancyMap:
     if not yaml_path.is_file():
         raise MapFormatError(f"{yaml_path}: map yaml file not found")
     try:
-        meta = yaml.safe_load(yaml_path.read_text())
-    except yaml.YAMLError as exc:
+        meta = yaml.safe_load(yaml_path.read_text(encoding="utf-8"))
+    except (yaml.YAMLError, UnicodeDecodeError) as exc:
         raise MapFormatError(f"{yaml_path}: not valid YAML ({exc.__class__.__name__})") from None
+    except OSError as exc:
+        raise MapFormatError(f"{yaml_path}: cannot read ({exc.strerror})") from None
     if not isinstance(meta, dict):
         raise MapFormatError(f"{yaml_path}: expected a mapping with image, resolution, origin, ...")
     missing = [k for k in ("image", "resolution", "origin") if k not in meta]
     if missing:
         raise MapFormatError(f"{yaml_path}: missing field(s) {', '.join(missing)}")
+    if meta.get("mode", "trinary") not in ("trinary", "scale", "raw"):
+        raise MapFormatError(f"{yaml_path}: mode must be trinary, scale or raw (map_server), got {meta['mode']!r}")
     try:
         resolution = float(meta["resolution"])
         origin = [float(v) for v in meta["origin"]]

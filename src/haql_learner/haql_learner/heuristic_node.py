@@ -32,12 +32,12 @@ import numpy as np
 
 from geometry_msgs.msg import PoseWithCovarianceStamped
 from haql_ros.intake import take_queued
+from haql_core.params import Param
 from haql_ros.node_main import UsageError, main_wrapper
+from haql_ros.params import declare_config
 from haql_ros.qos import LATCHED, LOSSLESS
 from nav_msgs.msg import OccupancyGrid
-from rcl_interfaces.msg import ParameterDescriptor
 from rclpy.duration import Duration
-from rclpy.exceptions import ParameterException
 from rclpy.node import Node
 
 from haql_msgs.msg import Heuristic, LearningStep
@@ -45,24 +45,27 @@ from haql_msgs.srv import BuildHeuristic, QueryHeuristic
 
 from . import conversions as conv
 from .heuristic import NO_ACTION, RobotAction, build_robot_heuristic
-from .state import GEOMETRY_PARAMETERS, geometry_from_values
+from .state import geometry_from_values, geometry_parameters
 from .structure import StructureFromExploration
 
 __all__ = ["HeuristicNode", "main"]
 
 _PARAMS = {
-    "visit_threshold": (2.0, "minimum visits of a sketch cell when the request gives none (Fig 21)"),
-    "min_moves": (1, "minimum observed moves between two sketch cells for the heuristic to cross their border"),
-    "eta": (5.0, "eta of Eq. (12), reported in the Heuristic message (the learner applies it)"),
-    "pose_topic": ("mcl_pose", "pose estimate topic (geometry_msgs/PoseWithCovarianceStamped)"),
-    "publish_every": (100, "publish the visit map every this many steps (0 = only on build)"),
-    "checkpoint": ("", "the learner's Q-table checkpoint (.npz); with `resume` the records start from its arrays"),
-    "resume": (False, "start from the structure records of `checkpoint` if it exists"),
-    "wait_for_subscribers": (0, "before publishing a built heuristic, wait (up to 10 s) until `structure/visits`, "
-                             "`structure/sketch` and `heuristic` each have this many subscribers, and after it "
-                             "until they acknowledged it (the launcher sets 1: the recorder)"),
-    "batch_period": (0.01, "s to wait after a message wakes the node before taking every queued pose and step "
-                     "(one wake-up per batch instead of two per action; 0 = no wait)"),
+    "visit_threshold": Param(2.0, "minimum visits of a sketch cell when the request gives none (Fig 21)", 0.0, 1e9),
+    "min_moves": Param(1, "minimum observed moves between two sketch cells for the heuristic to cross their border",
+                       0, 10**9),
+    "eta": Param(5.0, "eta of Eq. (12), reported in the Heuristic message (the learner applies it)", 0.0, 1e6),
+    "pose_topic": Param("mcl_pose", "pose estimate topic (geometry_msgs/PoseWithCovarianceStamped)"),
+    "publish_every": Param(100, "publish the visit map every this many steps (0 = only on build)", 0, 10**9),
+    "checkpoint": Param("", "the learner's Q-table checkpoint (.npz); with `resume` the records start from its "
+                        "arrays"),
+    "resume": Param(False, "start from the structure records of `checkpoint` if it exists"),
+    "wait_for_subscribers": Param(0, "before publishing a built heuristic, wait (up to 10 s) until "
+                                  "`structure/visits`, `structure/sketch` and `heuristic` each have this many "
+                                  "subscribers, and after it until they acknowledged it (the launcher sets 1: the "
+                                  "recorder)", 0, 1000),
+    "batch_period": Param(0.01, "s to wait after a message wakes the node before taking every queued pose and step "
+                          "(one wake-up per batch instead of two per action; 0 = no wait)", 0.0, 1.0),
 }
 
 
@@ -72,12 +75,11 @@ class HeuristicNode(Node):
     def __init__(self):
         """Parameters, records, topics and services."""
         super().__init__("heuristic")
+        self.p = declare_config(self, {**_PARAMS, **geometry_parameters()}, readme="src/haql_learner/README.md")
         try:
-            self.p = {k: self.declare_parameter(k, v, ParameterDescriptor(description=d, read_only=True)).value
-                      for k, (v, d) in {**_PARAMS, **GEOMETRY_PARAMETERS}.items()}
             self.space, self.goal = geometry_from_values(self.p)
-        except (ParameterException, TypeError, ValueError) as exc:
-            raise UsageError(f"parameter: {str(exc).splitlines()[0]}") from None
+        except ValueError as exc:
+            raise UsageError(f"parameter {str(exc).splitlines()[0]}") from None
         self.structure = StructureFromExploration(self.space)
         if self.p["resume"] and self.p["checkpoint"] and Path(self.p["checkpoint"]).exists():
             self._restore(Path(self.p["checkpoint"]))
@@ -90,8 +92,6 @@ class HeuristicNode(Node):
         self.pub_visits = self.create_publisher(OccupancyGrid, "structure/visits", LATCHED)
         self.pub_sketch = self.create_publisher(OccupancyGrid, "structure/sketch", LATCHED)
         self.pub_heuristic = self.create_publisher(Heuristic, "heuristic", LATCHED)
-        if not 0.0 <= float(self.p["batch_period"]) <= 1.0:
-            raise UsageError(f"parameter batch_period must be in [0, 1] s, got {self.p['batch_period']}")
         self.sub_pose = self.create_subscription(PoseWithCovarianceStamped, self.p["pose_topic"],
                                                  lambda m: self._intake([m], []), LOSSLESS)
         self.sub_step = self.create_subscription(LearningStep, "learning_step", lambda m: self._intake([], [m]),

@@ -21,6 +21,7 @@ import numpy as np
 from haql_core.agents import q_learning_update  # Eq. (4)
 from haql_core.heuristic import hal_select_action  # Eq. (8)/(10)
 from haql_core.heuristic import heuristic_values  # Eq. (11)/(12)
+from haql_core.params import build_config, check_fields, params_from_dataclass
 
 __all__ = ["LearnerConfig", "TabularLearner", "heuristic_values", "q_update", "select_action"]
 
@@ -62,6 +63,7 @@ class LearnerConfig:
     min_moves: int = 1
 
     def __post_init__(self):
+        check_fields(self, learner_parameters())  # names, types, finiteness, ranges: LEARNER_RANGES
         if self.algorithm not in ("q", "haql"):
             raise ValueError(f"algorithm must be 'q' or 'haql', got {self.algorithm!r}")
         if self.episodes < 1:
@@ -86,7 +88,22 @@ class LearnerConfig:
         unknown = sorted(set(d) - names)
         if unknown:
             raise ValueError(f"unknown learner parameter(s): {', '.join(unknown)}")
-        return cls(**d)
+        return build_config(cls, learner_parameters(), d)
+
+
+LEARNER_RANGES = {
+    "episodes": (1, 10**9), "acceleration_episode": (2, 10**9), "alpha": (0.0, 1.0, "lo_open"),
+    "gamma": (0.0, 1.0, "hi_open"), "epsilon": (0.0, 1.0), "eta": (0.0, 1e6), "goal_reward": (-1e12, 1e12),
+    "step_reward": (-1e12, 1e12), "max_steps": (0, 10**12), "visit_threshold": (0.0, 1e9), "min_moves": (0, 10**9),
+}
+"""Valid values of the numeric :class:`LearnerConfig` fields (``haql_core.params`` ranges): the one table the
+learner node, ``haql-launch --param`` and ``haql-robot`` check against. gamma = 1 is refused: without
+discounting Q grows without bound over the capped, non-terminal episodes."""
+
+
+def learner_parameters() -> dict:
+    """The :class:`haql_core.params.Param` table of :class:`LearnerConfig` (with :data:`LEARNER_RANGES`)."""
+    return params_from_dataclass(LearnerConfig, LEARNER_RANGES)
 
 
 def q_update(q: np.ndarray, s: int, a: int, r: float, s_next: int, terminal: bool, alpha: float,

@@ -13,17 +13,16 @@ Reference page: ``src/haql_learner/README.md`` (parameters, topics, services).
 
 from __future__ import annotations
 
-import dataclasses
 import time
 
 import numpy as np
 from geometry_msgs.msg import PoseWithCovarianceStamped
 from haql_ros.graph import GraphTimeout, wait_for_publishers, wait_for_subscribers
+from haql_core.params import Param, build_config
 from haql_ros.node_main import FatalError, UsageError, main_wrapper
+from haql_ros.params import declare_config
 from haql_ros.qos import LOSSLESS, RELIABLE
 from haql_ros.service import ServiceCaller, ServiceTimeout
-from rcl_interfaces.msg import ParameterDescriptor
-from rclpy.exceptions import ParameterException
 from rclpy.executors import SingleThreadedExecutor
 from rclpy.node import Node
 from std_srvs.srv import Empty, Trigger
@@ -33,26 +32,34 @@ from haql_msgs.srv import BuildHeuristic, ExecuteAction, ResetRobot
 
 from . import conversions as conv
 from .environment import Observation
-from .learner import LearnerConfig
+from .learner import LearnerConfig, learner_parameters
 from .session import run_session
-from .state import GEOMETRY_PARAMETERS, geometry_from_values
+from .state import geometry_from_values, geometry_parameters
 
 __all__ = ["GraphEnvironment", "LearnerNode", "main"]
 
 _EXTRA = {
-    "seed": (0, "root seed; the session's learner generator is SeedSequence(seed, spawn_key=(session,)).spawn(3)[0]"),
-    "session": (0, "session index (selects the session's seeds, as haql-robot)"),
-    "checkpoint": ("", "Q-table checkpoint (.npz) written after every episode; empty = none"),
-    "resume": (False, "continue the session from `checkpoint` if it exists"),
-    "pose_topic": ("mcl_pose", "localization estimate topic (geometry_msgs/PoseWithCovarianceStamped)"),
-    "relocalize_service": ("reinitialize_global_localization",
-                           "std_srvs/Empty service re-initialising the localization "
-                           "globally before every reset; empty = none"),
-    "use_heuristic_node": (True, "HAQL: ask the heuristic node (build_heuristic) instead of building in-process"),
-    "wait_for_subscribers": (0, "before the first step, wait until learning_step has this many subscribers "
-                             "(the launcher sets 2: recorder and heuristic node)"),
-    "timeout": (30.0, "seconds to wait for a service answer or a matching message before failing"),
+    "seed": Param(0, "root seed; the session's learner generator is SeedSequence(seed, spawn_key=(session,))"
+                  ".spawn(3)[0]", 0, 2**63 - 1),
+    "session": Param(0, "session index (selects the session's seeds, as haql-robot)", 0, 10**9),
+    "checkpoint": Param("", "Q-table checkpoint (.npz) written after every episode; empty = none"),
+    "resume": Param(False, "continue the session from `checkpoint` if it exists"),
+    "pose_topic": Param("mcl_pose", "localization estimate topic (geometry_msgs/PoseWithCovarianceStamped)"),
+    "relocalize_service": Param("reinitialize_global_localization",
+                                "std_srvs/Empty service re-initialising the localization globally before every "
+                                "reset; empty = none"),
+    "use_heuristic_node": Param(True, "HAQL: ask the heuristic node (build_heuristic) instead of building "
+                                "in-process"),
+    "wait_for_subscribers": Param(0, "before the first step, wait until learning_step has this many subscribers "
+                                  "(the launcher sets 2: recorder and heuristic node)", 0, 1000),
+    "timeout": Param(30.0, "seconds to wait for a service answer or a matching message before failing",
+                     0.0, 86400.0, lo_open=True),
 }
+
+
+def learner_node_parameters() -> dict:
+    """Every parameter of the learner node: LearnerConfig fields, :data:`_EXTRA`, the state grid and goal."""
+    return {**learner_parameters(), **_EXTRA, **geometry_parameters()}
 
 
 class GraphEnvironment:
@@ -143,18 +150,13 @@ class LearnerNode(Node):
     def __init__(self):
         """Declare and validate parameters, create publishers; the run starts in :meth:`run`."""
         super().__init__("learner")
-        values = {}
+        table = learner_node_parameters()
+        self.p = declare_config(self, table, readme="src/haql_learner/README.md")
         try:
-            for f in dataclasses.fields(LearnerConfig):
-                doc = f"LearnerConfig.{f.name} (see README)"
-                values[f.name] = self.declare_parameter(f.name, f.default,
-                                                        ParameterDescriptor(description=doc, read_only=True)).value
-            self.config = LearnerConfig(**values)
-            self.p = {k: self.declare_parameter(k, v, ParameterDescriptor(description=d, read_only=True)).value
-                      for k, (v, d) in {**_EXTRA, **GEOMETRY_PARAMETERS}.items()}
+            self.config = build_config(LearnerConfig, table, self.p)
             self.space, self.goal = geometry_from_values(self.p)
-        except (ParameterException, TypeError, ValueError) as exc:
-            raise UsageError(f"parameter: {str(exc).splitlines()[0]}") from None
+        except ValueError as exc:
+            raise UsageError(str(exc).splitlines()[0]) from None
         self.pub_step = self.create_publisher(LearningStep, "learning_step", LOSSLESS)
         self.pub_episode = self.create_publisher(EpisodeSummary, "episode_summary", RELIABLE)
         self.executor_ = SingleThreadedExecutor(context=self.context)

@@ -25,7 +25,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
-__all__ = ["GEOMETRY_PARAMETERS", "GoalRegion", "StateSpace", "StateSpaceConfig", "geometry_from_values", "wrap_angle"]
+__all__ = ["GEOMETRY_PARAMETERS", "GoalRegion", "StateSpace", "StateSpaceConfig", "geometry_from_values",
+           "geometry_parameters", "wrap_angle"]
 
 
 def wrap_angle(a):
@@ -180,6 +181,21 @@ GEOMETRY_PARAMETERS = {
     "goal_y_max": (9.75, "GoalRegion.y_max (m)"),
 }
 """ROS parameters of the state grid and goal region shared by the learner and heuristic nodes (paper defaults)."""
+
+
+_GEOMETRY_RANGES = {"cells_x": (1, 10_000), "cells_y": (1, 10_000), "cell_size": (0.0, 100.0, "lo_open"),
+                    "heading_sectors": (4, 1024)}
+
+
+def geometry_parameters() -> dict:
+    """:data:`GEOMETRY_PARAMETERS` as a :class:`haql_core.params.Param` table (ranges; goal bounds finite)."""
+    from haql_core.params import Param
+
+    out = {}
+    for name, (default, doc) in GEOMETRY_PARAMETERS.items():
+        lo, hi, *flags = _GEOMETRY_RANGES.get(name, (-1e6, 1e6))
+        out[name] = Param(default, doc, lo, hi, lo_open="lo_open" in flags)
+    return out
 
 
 def geometry_from_values(v: dict) -> tuple[StateSpace, GoalRegion]:

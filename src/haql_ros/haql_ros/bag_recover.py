@@ -6,12 +6,15 @@ finished chunk to the OS at once). This module reads the file record by record, 
 schema, channel, metadata record and every message of every complete chunk (CRC checked),
 stops at the first truncated or corrupt record, and writes a new file with summary and index.
 
-Usage: ``haql-bag-recover INPUT.mcap [OUTPUT.mcap]`` (default ``INPUT.recovered.mcap``).
+Usage: ``haql-bag-recover INPUT [OUTPUT.mcap]``. The default output of a recorder's temporary file
+``run.mcap.<pid>.part`` is ``run.mcap``; of any other ``INPUT.mcap`` it is ``INPUT.recovered.mcap``. An existing
+output is refused unless ``--overwrite``.
 """
 
 from __future__ import annotations
 
 import argparse
+import os
 import sys
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -19,7 +22,10 @@ from typing import Dict, List, Optional
 
 from mcap.records import Channel, Chunk, Header, Message, Metadata, Schema
 from mcap.stream_reader import StreamReader, breakup_chunk
+from haql_core.cli_errors import cli_main
 from mcap.writer import CompressionType, Writer
+
+from haql_ros.mcap_writer import final_path
 
 
 @dataclass
@@ -69,7 +75,8 @@ def read_intact(path: Path) -> RecoveredBag:
 def recover(src: Path, dst: Path) -> RecoveredBag:
     """Write the intact content of ``src`` as a complete MCAP file ``dst``; return what was kept."""
     bag = read_intact(src)
-    writer = Writer(str(dst), compression=CompressionType.ZSTD)
+    tmp = dst.with_name(dst.name + ".recovering")
+    writer = Writer(str(tmp), compression=CompressionType.ZSTD)
     writer.start(profile=bag.header.profile, library=bag.header.library)
     schema_ids = {old: writer.register_schema(s.name, s.encoding, s.data) for old, s in bag.schemas.items()}
     channel_ids = {}
@@ -85,19 +92,33 @@ def recover(src: Path, dst: Path) -> RecoveredBag:
     for md in bag.metadata:
         writer.add_metadata(md.name, dict(md.metadata))
     writer.finish()
+    os.replace(tmp, dst)
     return bag
 
 
+def default_output(src: Path) -> Path:
+    """``run.mcap`` for a recorder's ``run.mcap.<pid>.part``, else ``<src>.recovered.mcap``."""
+    final = final_path(src)
+    if final is not None and not final.exists():
+        return final
+    return src.with_suffix(".recovered.mcap")
+
+
+@cli_main("haql-bag-recover")
 def main(argv: Optional[List[str]] = None) -> int:
     """Console entry point ``haql-bag-recover``."""
     parser = argparse.ArgumentParser(prog="haql-bag-recover", description=__doc__.splitlines()[0])
     parser.add_argument("input", type=Path)
     parser.add_argument("output", type=Path, nargs="?")
+    parser.add_argument("--overwrite", action="store_true", help="replace an existing output")
     args = parser.parse_args(argv)
     src: Path = args.input
-    dst: Path = args.output or src.with_suffix(".recovered.mcap")
+    dst: Path = args.output or default_output(src)
     if not src.is_file():
         print(f"haql-bag-recover: error: {src}: no such file", file=sys.stderr)
+        return 2
+    if dst.exists() and not args.overwrite:
+        print(f"haql-bag-recover: error: {dst} exists; choose another OUTPUT or pass --overwrite", file=sys.stderr)
         return 2
     try:
         bag = recover(src, dst)

@@ -13,10 +13,16 @@ Crash safety: every finished chunk is handed to the OS as soon as it is written 
 flushes on every write), so a SIGKILL loses only the open chunk; :meth:`flush` closes the open
 chunk early (the recorder does so every ``flush_period``). :mod:`haql_ros.bag_recover` turns such
 a cut-off file back into a complete one.
+
+Never overwrite, never a half-file under the final name: the writer refuses an existing ``path`` (unless
+``overwrite``), writes to ``<path>.<pid>.part`` in the same directory and gives it the final name only on a
+clean :meth:`close` (a hard link, which fails if another writer took the name meanwhile, so two writers can
+never interleave or replace each other). After a crash the ``.part`` file stays for ``haql-bag-recover``.
 """
 
 from __future__ import annotations
 
+import errno
 import io
 import os
 from dataclasses import dataclass
@@ -32,6 +38,21 @@ LIBRARY = "haql_ros recorder (ROS 2 MCAP profile, as rosbag2_storage_mcap)"
 _COMPRESSION = {"zstd": CompressionType.ZSTD, "lz4": CompressionType.LZ4, "none": CompressionType.NONE}
 #: mcap's C++ default chunk size, used by rosbag2's MCAP storage plugin.
 DEFAULT_CHUNK_SIZE = 768 * 1024
+
+
+def partial_path(path: Union[str, Path], pid: Optional[int] = None) -> Path:
+    """The temporary name a writer records ``path`` under: ``<path>.<pid>.part`` in the same directory."""
+    path = Path(path)
+    return path.with_name(f"{path.name}.{os.getpid() if pid is None else pid}.part")
+
+
+def final_path(part: Union[str, Path]) -> Optional[Path]:
+    """The final name of a ``.part`` file written by this module (None for any other name)."""
+    part = Path(part)
+    pieces = part.name.split(".")
+    if len(pieces) >= 3 and pieces[-1] == "part" and pieces[-2].isdigit():
+        return part.with_name(".".join(pieces[:-2]))
+    return None
 
 
 class _FlushingFile(io.BufferedWriter):
@@ -59,20 +80,28 @@ class Ros2McapWriter:
     """Write ROS 2 CDR messages to an MCAP file in the ``ros2`` profile.
 
     Args:
-        path: output file (parent directories are created; an existing file is replaced).
+        path: output file (parent directories are created).
         chunk_size: uncompressed bytes per chunk before it is compressed and written.
         compression: ``"zstd"`` (default, as rosbag2's presets), ``"lz4"`` or ``"none"``.
+        overwrite: replace an existing ``path`` at close (default: refuse it).
+
+    Raises:
+        FileExistsError: ``path`` exists and ``overwrite`` is False.
     """
 
     def __init__(self, path: Union[str, Path], chunk_size: int = DEFAULT_CHUNK_SIZE,
-                 compression: str = "zstd") -> None:
+                 compression: str = "zstd", overwrite: bool = False) -> None:
         if compression not in _COMPRESSION:
             raise ValueError(f"compression must be one of {sorted(_COMPRESSION)}, got {compression!r}")
         if chunk_size < 1:
             raise ValueError(f"chunk_size must be positive, got {chunk_size}")
         self.path = Path(path)
+        self.overwrite = overwrite
+        if self.path.exists() and not overwrite:
+            raise FileExistsError(errno.EEXIST, "exists (pass overwrite to replace it)", str(self.path))
         self.path.parent.mkdir(parents=True, exist_ok=True)
-        self._stream = _FlushingFile(io.FileIO(self.path, "w"))
+        self.part = partial_path(self.path)
+        self._stream = _FlushingFile(io.FileIO(self.part, "x"))
         self._writer = Writer(self._stream, chunk_size=chunk_size, compression=_COMPRESSION[compression])
         self._writer.start(profile="ros2", library=LIBRARY)
         self._schemas: Dict[str, int] = {}
@@ -142,10 +171,30 @@ class Ros2McapWriter:
         return yaml.safe_dump(info, sort_keys=False)
 
     def close(self) -> None:
-        """Write the last chunk, the ``rosbag2`` metadata, summary and footer; close the file."""
+        """Write the last chunk, the ``rosbag2`` metadata, summary and footer; give the file its final name.
+
+        Raises:
+            FileExistsError: another writer created ``path`` meanwhile; the complete recording stays under
+                :attr:`part` (the message names both).
+        """
         if self._closed:
             return
         self._writer.add_metadata("rosbag2", {"serialized_metadata": self.bag_metadata_yaml()})
         self._writer.finish()
+        os.fsync(self._stream.fileno())
         self._stream.close()
         self._closed = True
+        if self.overwrite:
+            os.replace(self.part, self.path)
+            return
+        try:
+            os.link(self.part, self.path)  # atomic and never replaces: fails if the name was taken meanwhile
+        except FileExistsError:
+            raise FileExistsError(errno.EEXIST, f"appeared while recording; the recording is kept as {self.part}",
+                                  str(self.path)) from None
+        except OSError:  # a file system without hard links: rename if the name is still free
+            if self.path.exists():
+                raise
+            os.replace(self.part, self.path)
+            return
+        os.unlink(self.part)

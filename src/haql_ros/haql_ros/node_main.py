@@ -55,6 +55,72 @@ def _install_polite_signal_handlers() -> None:
         signal.signal(sig, handler)
 
 
+def _check_arguments(argv: list) -> str:
+    """'' when rclpy accepts ``argv`` and nothing but ROS arguments follows the program name, else the problem."""
+    from rclpy.context import Context
+    from rclpy.utilities import remove_ros_args
+
+    probe = Context()
+    saved = os.dup(2)
+    devnull = os.open(os.devnull, os.O_WRONLY)
+    os.dup2(devnull, 2)  # rcl logs its own "Failed to parse global arguments" line: the message below says it
+    try:
+        probe.init(args=argv)
+    except Exception as exc:  # noqa: BLE001 - rcl reports malformed --ros-args as several exception types
+        text = " ".join(str(exc).split()).replace("failed to initialize rcl: ", "") or type(exc).__name__
+        if type(exc).__name__ == "UnknownROSArgsError":
+            text = "unknown ROS argument(s) " + text.strip("[]").replace("'", "")
+        text = text.split(", at /")[0].split(". Error:")[0]
+        return f"malformed --ros-args ({text[:200]}); expected --ros-args -p NAME:=VALUE ..."
+    finally:
+        os.dup2(saved, 2)
+        os.close(saved)
+        os.close(devnull)
+        probe.try_shutdown()
+    extra = remove_ros_args(argv)[1:]
+    if extra:
+        return f"unexpected argument(s) {' '.join(extra)}; parameters go after --ros-args as -p NAME:=VALUE"
+    return ""
+
+
+def _watch_parent() -> None:
+    """With ``HAQL_PARENT_PID`` set (the launcher sets it), end this node when that process is gone.
+
+    The launcher also asks the kernel for SIGTERM on its death (``prctl(PR_SET_PDEATHSIG)``); this thread
+    covers processes started through a wrapper. The node gets SIGTERM, i.e. the normal clean shutdown (the
+    recorder closes its bag).
+    """
+    import threading
+    import time
+
+    try:
+        parent = int(os.environ.get("HAQL_PARENT_PID", "0"))
+    except ValueError:
+        return
+    if parent <= 0:
+        return
+
+    direct = os.getppid() == parent
+
+    def gone() -> bool:
+        if direct:
+            return os.getppid() != parent  # reparented: the parent died (even if not reaped yet)
+        try:
+            os.kill(parent, 0)
+        except ProcessLookupError:
+            return True
+        except PermissionError:
+            pass
+        return False
+
+    def watch() -> None:
+        while not gone():
+            time.sleep(0.25)
+        os.kill(os.getpid(), signal.SIGTERM)
+
+    threading.Thread(target=watch, name="haql-parent-watch", daemon=True).start()
+
+
 def run_node(
     node_factory: Callable[[], Node],
     args: Optional[Sequence[str]] = None,
@@ -78,7 +144,13 @@ def run_node(
     label = name or getattr(node_factory, "__name__", "node")
     if not loop:
         _install_polite_signal_handlers()
-    rclpy.init(args=args)
+    argv = list(sys.argv if args is None else args)
+    problem = _check_arguments(argv)
+    if problem:
+        print(f"{label}: error: {problem}", file=sys.stderr, flush=True)
+        return 2
+    rclpy.init(args=argv)
+    _watch_parent()
     node = None
     code = 0
     try:

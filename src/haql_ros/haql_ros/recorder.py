@@ -11,8 +11,13 @@ Ctrl-C or SIGTERM end it with a complete file (summary, index, ``rosbag2`` metad
 SIGKILL every finished chunk is on disk (``flush_period`` bounds the loss) and
 ``haql-bag-recover`` rebuilds a complete file.
 
-Parameters (all read-only):
+Never overwrites: an existing ``output`` is refused (one line, exit 2) unless ``overwrite``; the bag is
+written as ``<output>.<pid>.part`` and renamed to ``output`` when it closes cleanly (see
+:mod:`haql_ros.mcap_writer`), so a crash leaves only the ``.part`` file, which ``haql-bag-recover`` completes.
+
+Parameters (all read-only, checked by :func:`haql_ros.params.declare_config`):
     output (str): file to write; default ``$HAQL_BAG_DIR`` (or ``bags``) ``/recording_<UTC time>.mcap``.
+    overwrite (bool): replace an existing ``output`` (default false: refuse it).
     topics (str[]): topics to record; empty = all discovered topics.
     exclude (str): regex (full match) of topic names not to record in all-topics mode.
     chunk_size (int): uncompressed bytes per chunk (default 786432, as rosbag2).
@@ -37,13 +42,15 @@ import time
 from pathlib import Path
 from typing import Dict, List, Optional, Tuple
 
-from rcl_interfaces.msg import ParameterDescriptor, ParameterType
+from haql_core.cli_errors import os_error_message
+from haql_core.params import Param
 from rclpy.node import Node
 
 from haql_ros.intake import take_queued
 from haql_ros.mcap_writer import DEFAULT_CHUNK_SIZE, Ros2McapWriter, TopicRecord
 from haql_ros.msgdefs import DefinitionNotFound
 from haql_ros.node_main import UsageError, run_node
+from haql_ros.params import declare_config
 from haql_ros.qos import adapt_request_to_offers, qos_profiles_to_yaml
 
 
@@ -65,68 +72,59 @@ def is_hidden(topic: str) -> bool:
     return any(part.startswith("_") for part in topic.split("/") if part)
 
 
+def recorder_parameters() -> Dict[str, Param]:
+    """The recorder's parameters (see the module docstring)."""
+    default_out = str(Path(os.environ.get("HAQL_BAG_DIR", "bags"))
+                      / time.strftime("recording_%Y%m%d_%H%M%S.mcap", time.gmtime()))
+    return {
+        "output": Param(default_out, "MCAP file to write (refused if it exists, unless overwrite)"),
+        "overwrite": Param(False, "replace an existing output when the recording closes"),
+        "topics": Param([""], "topics to record; empty = every discovered topic"),
+        "exclude": Param("", "regex (full match) of topic names to skip in all-topics mode"),
+        "chunk_size": Param(DEFAULT_CHUNK_SIZE, "uncompressed bytes per MCAP chunk", 1, 2**31 - 1),
+        "compression": Param("zstd", "chunk compression", choices=("zstd", "lz4", "none")),
+        "flush_period": Param(1.0, "s; write the open chunk at least this often (0 = only when full)", 0.0, 3600.0),
+        "discovery_period": Param(0.1, "s between graph scans for new topics", 0.0, 60.0, lo_open=True),
+        "qos_depth": Param(1000, "subscription queue depth", 1, 1_000_000),
+        "batch_period": Param(0.01, "s to wait after a wake-up before taking every queued message "
+                              "(0 = no batching)", 0.0, 1.0),
+    }
+
+
 class Recorder(Node):
     """Subscribe raw to the selected topics and write every message to one MCAP file."""
 
     def __init__(self) -> None:
         super().__init__("recorder")
-        ro = dict(read_only=True)
-        default_out = str(Path(os.environ.get("HAQL_BAG_DIR", "bags"))
-                          / time.strftime("recording_%Y%m%d_%H%M%S.mcap", time.gmtime()))
-        self.declare_parameter("output", default_out, ParameterDescriptor(
-            description="MCAP file to write", **ro))
-        self.declare_parameter("topics", [""], ParameterDescriptor(
-            type=ParameterType.PARAMETER_STRING_ARRAY,
-            description="topics to record; empty = every discovered topic", **ro))
-        self.declare_parameter("exclude", "", ParameterDescriptor(
-            description="regex (full match) of topic names to skip in all-topics mode", **ro))
-        self.declare_parameter("chunk_size", DEFAULT_CHUNK_SIZE, ParameterDescriptor(
-            description="uncompressed bytes per MCAP chunk", **ro))
-        self.declare_parameter("compression", "zstd", ParameterDescriptor(
-            description="chunk compression: zstd, lz4 or none", **ro))
-        self.declare_parameter("flush_period", 1.0, ParameterDescriptor(
-            description="s; write the open chunk at least this often (0 = only when full)", **ro))
-        self.declare_parameter("discovery_period", 0.1, ParameterDescriptor(
-            description="s between graph scans for new topics", **ro))
-        self.declare_parameter("qos_depth", 1000, ParameterDescriptor(
-            description="subscription queue depth", **ro))
-        self.declare_parameter("batch_period", 0.01, ParameterDescriptor(
-            description="s to wait after a wake-up before taking every queued message (0 = no batching)", **ro))
-
-        p = self.get_parameter
-        self.output = Path(p("output").value)
-        self.wanted: List[str] = [t for t in (p("topics").value or []) if t]
+        p = declare_config(self, recorder_parameters(), readme="README.md, section Bags")
+        self.output = Path(p["output"])
+        self.wanted: List[str] = [t for t in (p["topics"] or []) if t]
         self.wanted = [t if t.startswith("/") else "/" + t for t in self.wanted]
         try:
-            self.exclude = re.compile(p("exclude").value) if p("exclude").value else None
+            self.exclude = re.compile(p["exclude"]) if p["exclude"] else None
         except re.error as exc:
             raise UsageError(f"parameter exclude: invalid regex ({exc})") from None
-        chunk_size = int(p("chunk_size").value)
-        if chunk_size < 1:
-            raise UsageError(f"parameter chunk_size must be positive, got {chunk_size}")
-        compression = p("compression").value
-        if compression not in ("zstd", "lz4", "none"):
-            raise UsageError(f"parameter compression must be zstd, lz4 or none, got {compression!r}")
-        self.qos_depth = int(p("qos_depth").value)
-        if self.qos_depth < 1:
-            raise UsageError(f"parameter qos_depth must be positive, got {self.qos_depth}")
-        self.batch_period = float(p("batch_period").value)
-        if not 0.0 <= self.batch_period <= 1.0:
-            raise UsageError(f"parameter batch_period must be in [0, 1] s, got {self.batch_period}")
+        self.qos_depth = int(p["qos_depth"])
+        self.batch_period = float(p["batch_period"])
         # DDS receive times are system-clock times: valid log times unless the node runs on simulated time
-        self._receive_time_ok = not p("use_sim_time").value
+        self._receive_time_ok = not self.get_parameter("use_sim_time").value
         try:
-            self.writer = Ros2McapWriter(self.output, chunk_size=chunk_size, compression=compression)
+            self.writer = Ros2McapWriter(self.output, chunk_size=int(p["chunk_size"]), compression=p["compression"],
+                                         overwrite=bool(p["overwrite"]))
+        except FileExistsError:
+            raise UsageError(f"parameter output: {self.output} exists; refusing to overwrite a recording "
+                             "(choose another output or pass -p overwrite:=true)") from None
         except OSError as exc:
-            raise UsageError(f"parameter output: cannot write {self.output} ({exc.strerror})") from None
+            raise UsageError(f"parameter output: {os_error_message(exc)}") from None
 
         self._subs: Dict[str, object] = {}
         self._callbacks: Dict[str, object] = {}
         self._skipped: Dict[str, str] = {}
         self.get_logger().info(
-            f"recording {'topics ' + ', '.join(self.wanted) if self.wanted else 'all topics'} to {self.output}")
-        self._scan_timer = self.create_timer(float(p("discovery_period").value), self._scan)
-        flush_period = float(p("flush_period").value)
+            f"recording {'topics ' + ', '.join(self.wanted) if self.wanted else 'all topics'} to {self.writer.part} "
+            f"(renamed to {self.output} when closed; after a crash: haql-bag-recover {self.writer.part})")
+        self._scan_timer = self.create_timer(float(p["discovery_period"]), self._scan)
+        flush_period = float(p["flush_period"])
         self._flush_timer = self.create_timer(flush_period, self.writer.flush) if flush_period > 0 else None
         self._scan()
 

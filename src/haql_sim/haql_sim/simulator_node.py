@@ -11,16 +11,12 @@ from __future__ import annotations
 
 import dataclasses
 
+from haql_core.params import params_from_dataclass
 from haql_ros.node_main import UsageError, main_wrapper
+from haql_ros.params import declare_config
 from haql_ros.qos import LATCHED, RELIABLE
 from nav_msgs.msg import OccupancyGrid, Odometry
-from rcl_interfaces.msg import (
-    FloatingPointRange,
-    IntegerRange,
-    ParameterDescriptor,
-    SetParametersResult,
-)
-from rclpy.exceptions import ParameterException
+from rcl_interfaces.msg import SetParametersResult
 from rclpy.node import Node
 from rosgraph_msgs.msg import Clock
 from std_srvs.srv import Trigger
@@ -34,35 +30,13 @@ from .core import ActionResult, SimConfig, SimError, Simulator, config_from_dict
 __all__ = ["SimulatorNode", "main"]
 
 
-def _descriptor(name: str, meta: dict) -> ParameterDescriptor:
-    d = ParameterDescriptor(name=name, description=meta["doc"], read_only=meta["read_only"])
-    lo, hi = meta["range"]
-    if meta["choices"]:
-        d.additional_constraints = "one of: " + ", ".join(meta["choices"])
-    if lo is not None:
-        if meta["type"] is int:
-            d.integer_range = [IntegerRange(from_value=int(lo), to_value=int(hi), step=1)]
-        else:
-            d.floating_point_range = [FloatingPointRange(from_value=float(lo), to_value=float(hi), step=0.0)]
-    return d
-
-
 class SimulatorNode(Node):
     """The simulator node (see the module docstring)."""
 
     def __init__(self):
         super().__init__("simulator")
         self._fields = SimConfig.describe()
-        values = {}
-        try:
-            for name, meta in self._fields.items():
-                values[name] = self.declare_parameter(name, meta["default"], _descriptor(name, meta)).value
-        except (ParameterException, TypeError, ValueError) as exc:
-            raise UsageError(f"parameter: {exc}".splitlines()[0]) from None
-        # rclpy silently ignores overrides of undeclared parameters: a typo must not go unnoticed
-        unknown = sorted(set(getattr(self, "_parameter_overrides", {})) - set(self._fields) - {"use_sim_time"})
-        if unknown:
-            raise UsageError(f"unknown parameter(s): {', '.join(unknown)} (see src/haql_sim/README.md)")
+        values = declare_config(self, params_from_dataclass(SimConfig), readme="src/haql_sim/README.md")
         try:
             self.sim = Simulator(config_from_dict(values))
         except SimError as exc:

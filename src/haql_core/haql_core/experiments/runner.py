@@ -20,12 +20,15 @@ import json
 import multiprocessing as mp
 import os
 import signal
+import sys
 import time
 from dataclasses import asdict, dataclass
 from pathlib import Path
 
 import numpy as np
 from tqdm import tqdm
+
+from haql_core.cli_errors import die_with_parent
 
 from .protocols import Config, ExperimentSpec, SessionRecord, run_session
 
@@ -98,12 +101,36 @@ def plan_tasks(specs: list[ExperimentSpec], root_seed: int, out: Path) -> list[S
     return tasks
 
 
+_SESSION_ARRAYS = ("steps", "truncated", "heuristic_policy", "key", "seconds", "meta")
+
+
 def _stored_key(path: Path) -> str | None:
+    """The settings key of a stored session whose every array loads; None (file moved aside) if it is corrupt."""
     try:
         with np.load(path) as z:
+            for name in _SESSION_ARRAYS:
+                z[name]  # decompress everything: a torn or truncated file fails here, not in the analysis
             return str(z["key"])
-    except (OSError, KeyError, ValueError, EOFError):
-        return None  # missing or torn file: run the session again
+    except Exception as exc:  # noqa: BLE001 - BadZipFile, EOFError, KeyError, ValueError, zlib.error, ...
+        why = " ".join(str(exc).split())[:120] or type(exc).__name__
+        dest = quarantine(path)
+        print(f"warning: {path}: unreadable session result ({why}); moved to {dest}, running the session again",
+              file=sys.stderr, flush=True)
+        return None
+
+
+def quarantine(path: Path) -> Path:
+    """Move a corrupt result file to ``corrupt/`` next to it (never deleted: it may be wanted); return the new path."""
+    path = Path(path)
+    dest_dir = path.parent / "corrupt"
+    dest_dir.mkdir(exist_ok=True)
+    dest = dest_dir / path.name
+    n = 1
+    while dest.exists():
+        dest = dest_dir / f"{path.stem}.{n}{path.suffix}"
+        n += 1
+    os.replace(path, dest)
+    return dest
 
 
 def _save(task: SessionTask, rec: SessionRecord, seconds: float) -> None:
@@ -145,6 +172,7 @@ def execute(task: SessionTask) -> tuple[str, int, float]:
 
 def _worker_init() -> None:
     signal.signal(signal.SIGINT, signal.SIG_IGN)  # the parent handles Ctrl-C and terminates the pool
+    die_with_parent(signal.SIGKILL)  # a parent killed with SIGKILL must not leave workers running
 
 
 def pending_tasks(tasks: list[SessionTask]) -> list[SessionTask]:
@@ -228,11 +256,15 @@ def load_sessions(spec: ExperimentSpec, out: Path) -> dict:
             steps, trunc, pol, secs = [], [], [], []
             for i in range(spec.sessions):
                 p = session_path(out, spec.name, cfg.name, algo, i)
-                with np.load(p) as z:
-                    steps.append(z["steps"])
-                    trunc.append(z["truncated"])
-                    pol.append(z["heuristic_policy"])
-                    secs.append(float(z["seconds"]))
+                try:
+                    with np.load(p) as z:
+                        steps.append(z["steps"])
+                        trunc.append(z["truncated"])
+                        pol.append(z["heuristic_policy"])
+                        secs.append(float(z["seconds"]))
+                except Exception as exc:  # noqa: BLE001 - name the file, say what to do
+                    raise ValueError(f"{p}: unreadable session result ({type(exc).__name__}); delete it and rerun "
+                                     "the same command") from None
             data[cfg.name][algo] = {
                 "steps": np.stack(steps),
                 "truncated": np.stack(trunc),
