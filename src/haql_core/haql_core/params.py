@@ -14,6 +14,7 @@ from __future__ import annotations
 
 import dataclasses
 import math
+import numbers
 from dataclasses import dataclass
 from typing import Any, Callable, Iterable, Mapping
 
@@ -82,14 +83,12 @@ class Param:
         return value
 
     def _number(self, name: str, value: Any, kind: type):
-        if isinstance(value, bool) or not isinstance(value, (int, float)):
+        if isinstance(value, bool) or not isinstance(value, numbers.Real):
             raise ParamError(f"parameter {name}: expected {'an integer' if kind is int else 'a number'}, "
                              f"got {value!r}")
         if kind is int:
-            if isinstance(value, float):
-                if not value.is_integer():
-                    raise ParamError(f"parameter {name}: expected an integer, got {value!r}")
-                value = int(value)
+            if not isinstance(value, numbers.Integral):
+                raise ParamError(f"parameter {name}: expected an integer, got {value!r}")
             return int(value)
         value = float(value)
         if not math.isfinite(value):

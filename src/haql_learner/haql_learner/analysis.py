@@ -17,6 +17,7 @@ import sys
 from pathlib import Path
 
 import numpy as np
+from haql_core.cli_errors import cli_main
 
 from . import figures
 from .metrics import PAPER, TEST_NAME, RunData, steps_matrix, table_iii
@@ -42,12 +43,23 @@ def load_any(path: Path) -> RunData:
         from .bag import load_bag
 
         data = RunData(source=str(path))
+        bad = []
         for b in bags:
-            part = load_bag(b)
+            try:
+                part = load_bag(b)
+            except ValueError as exc:  # analyse the good bags, list the bad ones
+                bad.append(str(exc))
+                print(f"haql-analyze: warning: left out {exc}", file=sys.stderr)
+                continue
+            data.notes += part.notes
+            data.walls = data.walls or part.walls
             data.episodes += part.episodes
             data.visits.update(part.visits)
             data.heuristics.update(part.heuristics)
             data.paths.update(part.paths)
+        if len(bad) == len(bags):
+            raise ValueError(f"{path}: no readable bag ({len(bad)} bad: {bad[0]})")
+        data.notes += [f"left out {why}" for why in bad]
         return data
     if not path.exists():
         raise ValueError(f"{path}: no such file or directory")
@@ -80,6 +92,7 @@ def write_report(data: RunData, out_dir: Path) -> Path:
         "fig24": figures.fig24_paths(data, out_dir / "fig24_paths.png"),
     }
     lines = [f"# Robot experiment (Bianchi et al. (2008), Sec. 6.3) — {data.source}", ""]
+    lines += [f"> Note: {n}" for n in data.notes] + ([""] if data.notes else [])
     mats = {a: steps_matrix(data.episodes, a) for a in data.algorithms()}
     lines.append("## Steps to the goal per episode (mean over sessions)")
     lines.append("")
@@ -157,6 +170,7 @@ def analyze_path(path: Path, out_dir: Path | None = None) -> Path:
     return write_report(data, out_dir)
 
 
+@cli_main("haql-analyze")
 def main(argv=None) -> int:
     """Console entry point ``haql-analyze``."""
     p = argparse.ArgumentParser(prog="haql-analyze", description="Table III and Figs 21-24 (Bianchi et al. "

@@ -58,8 +58,9 @@ def iter_messages(path: Path, topics: list[str] | None = None):
     except OSError as exc:
         raise ValueError(f"{path}: cannot read ({exc.strerror or exc})") from None
     except Exception as exc:  # noqa: BLE001 - mcap raises many types for truncated/corrupt files
-        msg = str(exc).splitlines()[0] if str(exc) else ""
-        raise ValueError(f"{path}: truncated or corrupt MCAP bag ({type(exc).__name__}: {msg})") from None
+        msg = str(exc).splitlines()[0][:160] if str(exc) else ""
+        raise ValueError(f"{path}: truncated or corrupt MCAP bag ({type(exc).__name__}: {msg}); a recording cut "
+                         f"off by a crash is rebuilt by: haql-bag-recover {path}") from None
 
 
 def load_bag(path: Path, path_episodes=(5,)) -> RunData:
@@ -79,8 +80,10 @@ def load_bag(path: Path, path_episodes=(5,)) -> RunData:
     paths: dict[tuple, list] = {}
     last_haql_session = None
     visits_latest = None
+    seen: set[str] = set()
     for schema, channel, _, msg in iter_messages(path):
         name = schema.name if schema is not None else ""
+        seen.add(name)
         if name == _STEP:
             key = (msg.algorithm, int(msg.session), int(msg.episode))
             step_keys.append((*key, int(msg.step)))
@@ -131,4 +134,23 @@ def load_bag(path: Path, path_episodes=(5,)) -> RunData:
         data.paths[key] = np.asarray([p[1:] for p in pts], dtype=np.float64)
     if visits_latest is not None and not data.visits:
         data.visits[("haql", last_haql_session or 0)] = visits_latest
+    data.notes += _missing_topics(path, seen, last_haql_session is not None, visits_latest is not None,
+                                  data.walls is not None)
     return data
+
+
+def _missing_topics(path: Path, seen: set, haql: bool, visits: bool, walls: bool) -> list[str]:
+    """Report lines naming the topics a robot-run bag should hold but ``path`` does not."""
+    missing = []
+    if _SUMMARY not in seen:
+        missing.append("episode_summary (haql_msgs/msg/EpisodeSummary): episode rows rebuilt from learning_step; "
+                       "the last episode of each session is not counted")
+    if _STEP not in seen:
+        missing.append("learning_step (haql_msgs/msg/LearningStep): no paths (Fig 24)")
+    if haql and _HEURISTIC not in seen:
+        missing.append("heuristic (haql_msgs/msg/Heuristic): no heuristic (Figs 21-22)")
+    if haql and not visits:
+        missing.append("structure/visits (nav_msgs/msg/OccupancyGrid): no visit map (Fig 21)")
+    if not walls:
+        missing.append("map (nav_msgs/msg/OccupancyGrid): figures without walls")
+    return [f"{path}: topic missing: {m}" for m in missing]

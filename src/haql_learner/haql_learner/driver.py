@@ -18,6 +18,7 @@ import argparse
 import json
 import os
 import platform
+import signal
 import subprocess
 import sys
 import time
@@ -26,10 +27,12 @@ from multiprocessing import get_context
 from pathlib import Path
 
 import numpy as np
+from haql_core.cli_errors import cli_main, die_with_parent
 
 from .environment import IdealizedRobot
 from .learner import LearnerConfig
-from .results import session_path, write_session
+from .resume import session_done
+from .results import write_session
 from .session import run_session
 
 __all__ = ["main", "particle_bounds", "run_one_session", "session_seeds"]
@@ -170,7 +173,19 @@ def _parser() -> argparse.ArgumentParser:
     return p
 
 
+def _check_map(path: str) -> None:
+    """Refuse a bad ``--map`` before any work (one line naming the file)."""
+    if path:
+        from haql_core.occupancy_map import MapFormatError, load_map
+
+        try:
+            load_map(path)
+        except MapFormatError as exc:
+            raise UsageError(f"--map: {exc}") from None
+
+
 def _cmd_run(a) -> int:
+    _check_map(a.map)
     task = {"root": a.out or None, "algorithm": a.algorithm, "session": a.session, "seed": a.seed, "env": a.env,
             "particles": a.particles, "map_yaml": a.map, "learner": _learner_dict(a)}
     out = run_one_session(task)
@@ -182,6 +197,38 @@ def _cmd_run(a) -> int:
     return 0
 
 
+def _check_settings(cfg_path: Path, config: dict) -> None:
+    """Refuse an output directory whose ``config.json`` is unreadable or was made with other settings."""
+    if not cfg_path.exists():
+        return
+    try:
+        old = json.loads(cfg_path.read_text())
+        if not isinstance(old, dict):
+            raise ValueError("not a JSON object")
+    except ValueError as exc:
+        raise UsageError(f"{cfg_path}: unreadable ({type(exc).__name__}: {str(exc)[:80]}); delete it (the sessions "
+                         "are checked on their own) or use another --out") from None
+    diff = [k for k in ("seed", "env", "particles", "map") if old.get(k) != config[k]]
+    old_learner = old.get("learner") or {}
+    diff += [f"learner.{k}" for k in sorted(set(old_learner) | set(config["learner"]))
+             if old_learner.get(k) != config["learner"].get(k)]
+    if diff:
+        shown = ", ".join(f"{k} (stored {_lookup(old, k)!r}, now {_lookup(config, k)!r})" for k in diff)
+        raise UsageError(f"{cfg_path}: existing results were made with other settings: {shown}; use another --out")
+
+
+def _lookup(d: dict, key: str):
+    for part in key.split("."):
+        d = d.get(part) if isinstance(d, dict) else None
+    return d
+
+
+def _expected_meta(task: dict) -> dict:
+    """The session meta a stored session of ``task`` must carry (see :func:`haql_learner.resume.check_session`)."""
+    cfg = LearnerConfig.from_dict({**task["learner"], "algorithm": task["algorithm"]})
+    return {"seed": task["seed"], "env": task["env"], "particles": task.get("particles"), "learner": asdict(cfg)}
+
+
 def _cmd_reproduce(a) -> int:
     from tqdm import tqdm
 
@@ -191,35 +238,36 @@ def _cmd_reproduce(a) -> int:
         raise UsageError(f"--algorithms: unknown algorithm(s) {', '.join(bad) or '(none)'}")
     if a.sessions < 1 or a.workers < 1:
         raise UsageError("--sessions and --workers must be >= 1")
+    learner = _learner_dict(a)
+    _check_map(a.map)
+    if a.particles < 1:
+        raise UsageError("--particles must be >= 1")
     root = Path(a.out)
     root.mkdir(parents=True, exist_ok=True)
-    learner = _learner_dict(a)
     config = {"command": "haql-robot reproduce", "argv": sys.argv[1:], "sessions": a.sessions, "algorithms": algs,
               "seed": a.seed, "env": a.env, "particles": a.particles, "map": a.map, "learner": learner,
               "git_commit": _git_commit(), "versions": _versions()}
     cfg_path = root / "config.json"
-    if cfg_path.exists():
-        old = json.loads(cfg_path.read_text())
-        keys = ("seed", "env", "particles", "map", "learner")
-        if any(old.get(k) != config[k] for k in keys):
-            raise UsageError(f"{cfg_path}: existing results were made with other settings; use another --out")
-    cfg_path.write_text(json.dumps(config, indent=1))
+    _check_settings(cfg_path, config)
+    tmp = cfg_path.with_name(cfg_path.name + ".tmp")
+    tmp.write_text(json.dumps(config, indent=1))  # written only now: every input is valid
+    tmp.replace(cfg_path)
     # HAQL first: short sessions give early feedback; Q-learning sessions interleave by index.
     tasks = [{"root": str(root), "algorithm": alg, "session": k, "seed": a.seed, "env": a.env,
               "particles": a.particles, "map_yaml": a.map, "learner": learner}
              for k in range(a.sessions) for alg in algs]
-    todo = [t for t in tasks if not session_path(root, t["algorithm"], t["session"]).exists()]
+    todo = [t for t in tasks if not session_done(root, t["algorithm"], t["session"], _expected_meta(t))]
     print(f"{len(tasks) - len(todo)} of {len(tasks)} sessions already done in {root}; running {len(todo)} "
           f"on {a.workers} worker(s)")
     t0 = time.perf_counter()
     actions = 0
     if todo:
-        bar = tqdm(total=len(todo), unit="session", desc="sessions")
+        bar = tqdm(total=len(todo), unit="session", desc="sessions", disable=not sys.stderr.isatty())
         if a.workers == 1:
             it = map(run_one_session, todo)
             pool = None
         else:
-            pool = get_context("spawn").Pool(a.workers)
+            pool = get_context("spawn").Pool(a.workers, initializer=die_with_parent, initargs=(signal.SIGKILL,))
             it = pool.imap_unordered(run_one_session, todo)
         try:
             for out in it:
@@ -245,10 +293,9 @@ def _raise_interrupt(*_):
     raise KeyboardInterrupt
 
 
+@cli_main("haql-robot")
 def main(argv=None) -> int:
     """Console entry point ``haql-robot``."""
-    import signal
-
     a = _parser().parse_args(argv)
     old = signal.signal(signal.SIGTERM, _raise_interrupt)  # SIGTERM like Ctrl-C: stop workers, keep results
     try:
@@ -259,6 +306,11 @@ def main(argv=None) -> int:
         print(f"haql-robot: error: {exc}", file=sys.stderr)
         return 2
     except ValueError as exc:
+        print(f"haql-robot: error: {exc}", file=sys.stderr)
+        return 2
+    except RuntimeError as exc:
+        if type(exc).__name__ != "SimError":  # haql_sim.core.SimError: a map or setting the simulator refuses
+            raise
         print(f"haql-robot: error: {exc}", file=sys.stderr)
         return 2
     except KeyboardInterrupt:

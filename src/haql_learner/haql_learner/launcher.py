@@ -18,12 +18,15 @@ failed, 2 usage error, 130 interrupted.
 from __future__ import annotations
 
 import argparse
+import functools
 import os
 import signal
 import subprocess
 import sys
 import time
 from pathlib import Path
+
+from haql_core.cli_errors import cli_main, die_with_parent
 
 from .driver import particle_bounds, session_seeds
 
@@ -67,8 +70,12 @@ class _Proc:
         self.name = name
         self.log_path = log_dir / f"{name}.log"
         self._log = open(self.log_path, "ab")
-        self.p = subprocess.Popen(argv, env=env, stdout=self._log, stderr=subprocess.STDOUT,
-                                  stdin=subprocess.DEVNULL, start_new_session=True)
+        # No orphans: the kernel sends SIGTERM when the launcher dies, however it dies (even SIGKILL), and the
+        # node's own parent watch (HAQL_PARENT_PID, haql_ros.node_main) covers processes behind a wrapper.
+        parent = os.getpid()
+        self.p = subprocess.Popen(argv, env={**env, "HAQL_PARENT_PID": str(parent)}, stdout=self._log,
+                                  stderr=subprocess.STDOUT, stdin=subprocess.DEVNULL, start_new_session=True,
+                                  preexec_fn=functools.partial(die_with_parent, signal.SIGTERM, parent))
 
     def poll(self):
         return self.p.poll()
@@ -103,9 +110,10 @@ class GraphRun:
     """One launched run: domain, log directory, recorder, and per-session node groups."""
 
     def __init__(self, bag: Path, log_dir: Path, domain_id: int | None = None,
-                 executables: dict | None = None):
+                 executables: dict | None = None, overwrite: bool = False):
         """Claim a domain id (unless given) and prepare the environment of the child processes."""
         self.bag = bag
+        self.overwrite = overwrite
         self.log_dir = log_dir
         log_dir.mkdir(parents=True, exist_ok=True)
         self.lease = None
@@ -134,9 +142,7 @@ class GraphRun:
     def start_recorder(self) -> None:
         """Start the recorder of the whole run (all topics)."""
         self.bag.parent.mkdir(parents=True, exist_ok=True)
-        if self.bag.exists():
-            self.bag.unlink()
-        self.recorder = self.start("recorder", {"output": str(self.bag)})
+        self.recorder = self.start("recorder", {"output": str(self.bag), "overwrite": self.overwrite})
 
     def run_session(self, algorithm: str, session: int, seed: int, learner: dict, particles: int,
                     timeout: float, map_yaml: str = "", geometry: dict | None = None) -> None:
@@ -185,6 +191,21 @@ class GraphRun:
             self.lease.release()
             self.lease = None
 
+    def recorder_problem(self) -> str:
+        """'' if the recorder closed the bag cleanly, else a one-line description with the way to recover it."""
+        rec = self.recorder
+        if rec is None:
+            return ""
+        rc = rec.p.returncode
+        if rc == 0 and self.bag.exists():
+            return ""
+        from haql_ros.mcap_writer import partial_path
+
+        part = partial_path(self.bag, rec.p.pid)
+        how = (f"the recording is in {part}: haql-bag-recover {part}" if part.exists() else
+               f"no recording was left (see {rec.log_path})")
+        return f"the recorder failed (exit code {rc}: {rec.tail()}); {how}"
+
 
 def _parser() -> argparse.ArgumentParser:
     p = argparse.ArgumentParser(prog="haql-launch", description="Run the Sec. 6.3 robot experiment as a ROS 2 "
@@ -197,7 +218,8 @@ def _parser() -> argparse.ArgumentParser:
     p.add_argument("--eta", type=float, default=5.0)
     p.add_argument("--seed", type=int, default=0)
     p.add_argument("--particles", type=int, default=10000)
-    p.add_argument("--bag", default="", help="output bag (default bags/<run-name>.mcap)")
+    p.add_argument("--bag", default="", help="output bag (default bags/<run-name>.mcap); an existing one is refused")
+    p.add_argument("--overwrite", action="store_true", help="replace an existing bag")
     p.add_argument("--run-name", default="", help="run name (default robot_<UTC time>)")
     p.add_argument("--timeout", type=float, default=60.0, help="per-wait timeout of the learner (s)")
     p.add_argument("--map", default="", help="map_server yaml of the arena (simulator and mcl)")
@@ -212,50 +234,81 @@ def _parser() -> argparse.ArgumentParser:
     return p
 
 
-def main(argv=None) -> int:
-    """Console entry point ``haql-launch``."""
-    a = _parser().parse_args(argv)
+class _Usage(Exception):
+    """A bad flag; one line, exit code 2."""
+
+
+def _check_flags(a) -> tuple[list[str], dict, dict, dict]:
+    """Validate every flag before anything starts; return (algorithms, learner, geometry, executables).
+
+    Learner values (``--episodes``, ``--eta``, ``--param``, ...) go through the learner node's own parameter
+    table (:func:`haql_learner.learner_node.learner_node_parameters`), geometry through the state grid's.
+    """
+    from haql_core.params import ParamError, build_config, check_values, parse_assignment
+
+    from .learner import LearnerConfig
+    from .learner_node import learner_node_parameters
+    from .state import geometry_from_values, geometry_parameters
+
     algs = [s.strip() for s in a.algorithms.split(",") if s.strip()]
     if not algs or set(algs) - {"q", "haql"}:
-        print(f"haql-launch: error: --algorithms must be a subset of q,haql, got {a.algorithms!r}", file=sys.stderr)
-        return 2
-    if a.sessions < 1 or a.episodes < 1 or a.max_steps < 0:
-        print("haql-launch: error: --sessions and --episodes must be >= 1, --max-steps >= 0", file=sys.stderr)
-        return 2
-    learner = {"episodes": a.episodes, "max_steps": a.max_steps, "eta": a.eta}
-    for kv in a.param:
-        k, sep, v = kv.partition("=")
-        if not sep:
-            print(f"haql-launch: error: --param {kv!r}: expected NAME=VALUE", file=sys.stderr)
-            return 2
-        learner[k] = v
-    from .state import GEOMETRY_PARAMETERS
+        raise _Usage(f"--algorithms must be a subset of q,haql, got {a.algorithms!r}")
+    if a.sessions < 1 or a.first_session < 0 or a.particles < 1 or a.seed < 0:
+        raise _Usage("--sessions and --particles must be >= 1, --first-session and --seed >= 0")
+    try:
+        learner = {"episodes": a.episodes, "max_steps": a.max_steps, "eta": a.eta, "timeout": a.timeout}
+        for kv in a.param:
+            k, v = parse_assignment(kv, "--param")
+            learner[k] = v
+        table = learner_node_parameters()
+        learner = {k: v for k, v in check_values(table, learner).items() if k in learner}
+        build_config(LearnerConfig, table, learner)
+        gtable = geometry_parameters()
+        geometry = {}
+        for kv in a.geometry:
+            k, v = parse_assignment(kv, "--geometry")
+            if k not in gtable:
+                raise ParamError(f"--geometry {kv!r}: NAME must be one of {', '.join(gtable)}")
+            geometry[k] = v
+        geometry = {k: v for k, v in check_values(gtable, geometry).items() if k in geometry}
+        geometry_from_values(check_values(gtable, geometry))
+    except ValueError as exc:
+        raise _Usage(str(exc)) from None
+    learner.pop("timeout")
+    if a.map:
+        from haql_core.occupancy_map import MapFormatError, load_map
 
-    geometry = {}
-    for kv in a.geometry:
-        k, sep, v = kv.partition("=")
-        if not sep or k not in GEOMETRY_PARAMETERS:
-            print(f"haql-launch: error: --geometry {kv!r}: expected NAME=VALUE with NAME one of "
-                  f"{', '.join(GEOMETRY_PARAMETERS)}", file=sys.stderr)
-            return 2
-        default = GEOMETRY_PARAMETERS[k][0]
         try:
-            geometry[k] = type(default)(v)
-        except ValueError:
-            print(f"haql-launch: error: --geometry {kv!r}: {k} must be a {type(default).__name__}", file=sys.stderr)
-            return 2
+            load_map(a.map)
+        except MapFormatError as exc:
+            raise _Usage(f"--map: {exc}") from None
     exes = {}
     for kv in a.executable:
         k, sep, v = kv.partition("=")
         if not sep or k not in ("simulator", "mcl", "heuristic", "learner", "recorder"):
-            print(f"haql-launch: error: --executable {kv!r}: expected NODE=PKG/EXE with NODE one of simulator, "
-                  "mcl, heuristic, learner, recorder", file=sys.stderr)
-            return 2
+            raise _Usage(f"--executable {kv!r}: expected NODE=PKG/EXE with NODE one of simulator, mcl, heuristic, "
+                         "learner, recorder")
         exes[k] = v
+    return algs, learner, geometry, exes
+
+
+@cli_main("haql-launch")
+def main(argv=None) -> int:
+    """Console entry point ``haql-launch``."""
+    a = _parser().parse_args(argv)
+    try:
+        algs, learner, geometry, exes = _check_flags(a)
+    except _Usage as exc:
+        print(f"haql-launch: error: {exc}", file=sys.stderr)
+        return 2
     name = a.run_name or time.strftime("robot_%Y%m%d_%H%M%S", time.gmtime())
     bag = Path(a.bag) if a.bag else Path("bags") / f"{name}.mcap"
+    if bag.exists() and not a.overwrite:
+        print(f"haql-launch: error: {bag} exists; refusing to overwrite a recording (choose another --bag or "
+              "--run-name, or pass --overwrite)", file=sys.stderr)
+        return 2
     try:
-        run = GraphRun(bag, bag.parent / f"{bag.stem}_logs", executables=exes)
+        run = GraphRun(bag, bag.parent / f"{bag.stem}_logs", executables=exes, overwrite=a.overwrite)
     except RuntimeError as exc:
         print(f"haql-launch: error: {exc}", file=sys.stderr)
         return 1
@@ -284,6 +337,10 @@ def main(argv=None) -> int:
     finally:
         run.close()
         signal.signal(signal.SIGTERM, old)
+    problem = run.recorder_problem()
+    if problem:
+        print(f"haql-launch: error: {problem}", file=sys.stderr, flush=True)
+        return code or 1
     if interrupted:
         print(f"haql-launch: interrupted; bag closed: {bag}", file=sys.stderr, flush=True)
     else:

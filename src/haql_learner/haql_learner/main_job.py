@@ -16,6 +16,8 @@ import sys
 import time
 from pathlib import Path
 
+from haql_core.cli_errors import cli_main
+
 __all__ = ["DEMO_GEOMETRY", "DEMO_MAP", "main"]
 
 DEMO_MAP = Path(__file__).resolve().parent / "maps" / "demo_room.yaml"
@@ -26,6 +28,7 @@ DEMO_GEOMETRY = {"cells_x": 10, "cells_y": 10, "goal_x_min": 4.25, "goal_x_max":
 """State grid and goal region of the demo room (0.5 m cells, 16 sectors as in the paper)."""
 
 
+@cli_main("haql-main")
 def main(argv=None) -> int:
     """Console entry point ``haql-main``."""
     p = argparse.ArgumentParser(prog="haql-main", description=__doc__.splitlines()[0])
@@ -35,6 +38,7 @@ def main(argv=None) -> int:
     p.add_argument("--seed", type=int, default=0)
     p.add_argument("--run-name", default="", help="default main_<UTC time>")
     p.add_argument("--bags", default="bags", help="bag directory")
+    p.add_argument("--overwrite", action="store_true", help="replace the bag of an existing --run-name")
     p.add_argument("--arena", choices=("paper", "demo"), default="paper",
                    help="paper: haql_sim's default 10 m arena of Sec. 6.3 (default); demo: the 5 m demo room")
     a = p.parse_args(argv)
@@ -43,16 +47,20 @@ def main(argv=None) -> int:
 
     name = a.run_name or time.strftime("main_%Y%m%d_%H%M%S", time.gmtime())
     bag = Path(a.bags) / f"{name}.mcap"
-    extra = []
+    if bag.exists() and not a.overwrite:
+        print(f"haql-main: error: {bag} exists; refusing to overwrite a recording (choose another --run-name or "
+              "pass --overwrite)", file=sys.stderr)
+        return 2
+    extra = ["--overwrite"] if a.overwrite else []
     if a.arena == "demo":
-        extra = ["--map", str(DEMO_MAP)]
+        extra += ["--map", str(DEMO_MAP)]
         for k, v in DEMO_GEOMETRY.items():
             extra += ["--geometry", f"{k}={v}"]
     code = launch(["--algorithms", "haql,q", "--sessions", "1", "--episodes", str(a.episodes),
                    "--max-steps", str(a.max_steps), "--particles", str(a.particles), "--seed", str(a.seed),
                    "--bag", str(bag), "--run-name", name, *extra])
     if code != 0:
-        print(f"haql-main: the graph run failed (exit {code}); partial bag: {bag}", file=sys.stderr)
+        print(f"haql-main: the graph run failed (exit {code}); see the haql-launch message above", file=sys.stderr)
         return code
     try:
         report = analyze_path(bag, Path("results") / name)

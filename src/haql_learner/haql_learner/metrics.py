@@ -40,6 +40,7 @@ class RunData:
         source: where the data came from.
         walls: optional (occupied bool[rows, cols] with row 0 at the lowest y, resolution m, (origin_x, origin_y))
             of the arena, drawn under the figures.
+        notes: one-line remarks on the input for the report (missing topics, unreadable bags left out).
     """
 
     episodes: list[dict] = field(default_factory=list)
@@ -48,6 +49,7 @@ class RunData:
     paths: dict = field(default_factory=dict)
     source: str = ""
     walls: tuple | None = None
+    notes: list = field(default_factory=list)
 
     def algorithms(self) -> list[str]:
         """Algorithms present, Q-learning first."""

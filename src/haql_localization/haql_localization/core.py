@@ -38,11 +38,14 @@ Implementation notes (where this departs from nav2_amcl / the textbook):
 
 from __future__ import annotations
 
+import dataclasses
+import functools
 import math
 from dataclasses import dataclass, fields
 
 import numpy as np
 from haql_core.occupancy_map import OccupancyMap
+from haql_core.params import ParamError, check_fields, params_from_dataclass
 
 from . import kernels as K
 
@@ -58,6 +61,28 @@ __all__ = [
 
 class LocalizationError(ValueError):
     """Bad input to the filter (sizes, NaN/inf, empty map, pose outside the map); the filter state is unchanged."""
+
+
+MCL_RANGES = {
+    "min_particles": (1, 10**7), "max_particles": (1, 10**7), "z_hit": (0.0, 1.0), "z_short": (0.0, 1.0),
+    "z_max": (0.0, 1.0), "z_rand": (0.0, 1.0), "alpha1": (0.0, 10.0), "alpha2": (0.0, 10.0), "alpha3": (0.0, 10.0),
+    "alpha4": (0.0, 10.0), "sigma_hit": (0.0, 10.0, "lo_open"), "lambda_short": (0.0, 1000.0, "lo_open"),
+    "pf_err": (0.0, 1.0, "lo_open"), "pf_z": (0.0, 1.0, "lo_open", "hi_open"),
+    "recovery_alpha_slow": (0.0, 1.0), "recovery_alpha_fast": (0.0, 1.0), "resample_interval": (1, 10**6),
+    "range_table_headings": (1, 100_000), "cone_rays": (1, 1000), "seed": (0, 2**63 - 1),
+}
+"""Valid values of the :class:`MclConfig` fields (``haql_core.params`` ranges) beyond the rules of its constructor."""
+
+
+@functools.cache
+def _mcl_table() -> dict:
+    return params_from_dataclass(MclConfig, MCL_RANGES)
+
+
+def mcl_parameters() -> dict:
+    """The :class:`haql_core.params.Param` table of :class:`MclConfig` (docstrings as descriptions)."""
+    docs = {name: d["doc"] for name, d in MclConfig.describe().items()}
+    return {name: dataclasses.replace(p, doc=docs.get(name, p.doc)) for name, p in _mcl_table().items()}
 
 
 @dataclass(frozen=True)
@@ -166,6 +191,11 @@ class MclConfig:
     def __post_init__(self):
         def bad(name, why):
             raise LocalizationError(f"MclConfig.{name}: {why} (got {getattr(self, name)!r})")
+
+        try:
+            check_fields(self, _mcl_table())
+        except ParamError as exc:
+            raise LocalizationError(str(exc)) from None
 
         for name in ("min_particles", "max_particles", "resample_interval", "range_table_headings",
                      "cone_rays"):

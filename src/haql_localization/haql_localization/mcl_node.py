@@ -21,11 +21,11 @@ import numpy as np
 from geometry_msgs.msg import PoseArray, PoseWithCovarianceStamped
 from haql_core.occupancy_map import MapFormatError, load_map
 from haql_ros.intake import take_queued
+from haql_core.params import Param, ParamError, build_config
 from haql_ros.node_main import UsageError, main_wrapper
+from haql_ros.params import declare_config
 from haql_ros.qos import LATCHED, RELIABLE, SENSOR
 from nav_msgs.msg import OccupancyGrid, Odometry
-from rcl_interfaces.msg import ParameterDescriptor, ParameterType
-from rclpy.exceptions import ParameterException
 from rclpy.node import Node
 from std_srvs.srv import Empty
 
@@ -33,7 +33,7 @@ from haql_msgs.msg import SonarArray
 from haql_msgs.srv import SetInitialPose
 
 from . import conversions as conv
-from .core import LocalizationError, MclConfig, MonteCarloLocalization
+from .core import LocalizationError, MclConfig, MonteCarloLocalization, mcl_parameters
 
 __all__ = ["MclNode", "main"]
 
@@ -42,16 +42,33 @@ P2DX_MOUNT_XY = [0.069, 0.136, 0.114, 0.119, 0.148, 0.078, 0.166, 0.027,
                  0.166, -0.027, 0.148, -0.078, 0.114, -0.119, 0.069, -0.136]
 
 NODE_PARAMETERS = {
-    "map_yaml": ("", "map_server yaml of the map; empty = take the map from the 'map' topic (transient local)"),
-    "sonar_mount_xy": (P2DX_MOUNT_XY, "x0, y0, x1, y1, ... position of each sonar in base_link (m), in the order "
-                                      "of SonarArray.ranges, used when a SonarArray carries no mount_x/mount_y; "
-                                      "beam angles, cone width and range limits come from the messages"),
-    "global_frame_id": ("map", "frame_id of mcl_pose and particle_cloud"),
-    "particle_cloud_every": (5, "publish particle_cloud every this many sensor updates (0 = never)"),
-    "initial_pose": ([0.0], "[x, y, theta] to start from set_initial_pose with the initial_cov_* variances; "
-                            "anything else starts from global localization"),
-    "max_pending": (50, "unmatched odom/sonar messages kept while waiting for their partner"),
+    "map_yaml": Param("", "map_server yaml of the map; empty = take the map from the 'map' topic (transient local)"),
+    "sonar_mount_xy": Param(P2DX_MOUNT_XY, "x0, y0, x1, y1, ... position of each sonar in base_link (m), in the "
+                            "order of SonarArray.ranges, used when a SonarArray carries no mount_x/mount_y; beam "
+                            "angles, cone width and range limits come from the messages"),
+    "global_frame_id": Param("map", "frame_id of mcl_pose and particle_cloud"),
+    "particle_cloud_every": Param(5, "publish particle_cloud every this many sensor updates (0 = never)", 0, 10**9),
+    "initial_pose": Param([0.0], "[x, y, theta] to start from set_initial_pose with the initial_cov_* variances "
+                          "(must lie in a free cell of the map); anything else starts from global localization"),
+    "max_pending": Param(50, "unmatched odom/sonar messages kept while waiting for their partner", 1, 10**6),
+    "robot_radius": Param(0.25, "m; a map_yaml map must have a free spot this far from every wall (the robot fits "
+                          "somewhere); 0 = no check", 0.0, 10.0),
 }
+
+
+def check_map(occupancy_map, radius: float) -> None:
+    """Raise :class:`UsageError` if no free cell of the map is at least ``radius`` from every occupied cell."""
+    from scipy.ndimage import distance_transform_edt
+
+    free = ~np.asarray(occupancy_map.occupied, dtype=bool)
+    if not free.any():
+        raise UsageError(f"{occupancy_map.source}: the map has no free cell")
+    if radius > 0:
+        padded = np.pad(free, 1, constant_values=False)  # outside the map counts as a wall
+        clearance = distance_transform_edt(padded)[1:-1, 1:-1] * float(occupancy_map.resolution)
+        if clearance.max() < radius:
+            raise UsageError(f"{occupancy_map.source}: the robot (radius {radius:g} m) fits nowhere: the widest free "
+                             f"spot is {clearance.max():.2f} m from a wall")
 
 
 class MclNode(Node):
@@ -59,28 +76,12 @@ class MclNode(Node):
 
     def __init__(self):
         super().__init__("mcl")
-        self._fields = MclConfig.describe()
-        values = {}
+        table = {**mcl_parameters(), **NODE_PARAMETERS}
+        p = declare_config(self, table, readme="src/haql_localization/README.md")
         try:
-            for name, meta in self._fields.items():
-                desc = ParameterDescriptor(name=name, description=meta["doc"], read_only=True)
-                values[name] = self.declare_parameter(name, meta["default"], desc).value
-            p = {}
-            for name, (default, doc) in NODE_PARAMETERS.items():
-                desc = ParameterDescriptor(name=name, description=doc, read_only=True)
-                if name == "sonar_mount_xy" or name == "initial_pose":
-                    desc.type = ParameterType.PARAMETER_DOUBLE_ARRAY
-                p[name] = self.declare_parameter(name, default, desc).value
-        except (ParameterException, TypeError, ValueError) as exc:
-            raise UsageError(f"parameter: {exc}".splitlines()[0]) from None
-        unknown = sorted(set(getattr(self, "_parameter_overrides", {})) - set(self._fields) - set(NODE_PARAMETERS)
-                         - {"use_sim_time"})
-        if unknown:
-            raise UsageError(f"unknown parameter(s): {', '.join(unknown)} (see src/haql_localization/README.md)")
-        try:
-            self.config = MclConfig(**values)
-        except (LocalizationError, TypeError) as exc:
-            raise UsageError(f"parameter {exc}") from None
+            self.config = build_config(MclConfig, table, p)
+        except ParamError as exc:
+            raise UsageError(str(exc)) from None
         mount_xy = np.asarray(p["sonar_mount_xy"], dtype=np.float64)
         if mount_xy.size == 0 or mount_xy.size % 2 or not np.all(np.isfinite(mount_xy)):
             raise UsageError(f"parameter sonar_mount_xy: expected x, y pairs, got {mount_xy.size} numbers")
@@ -96,6 +97,12 @@ class MclNode(Node):
                 self._map = load_map(p["map_yaml"])
             except MapFormatError as exc:
                 raise UsageError(str(exc)) from None
+            check_map(self._map, float(p["robot_radius"]))
+            if self._initial_pose is not None and not self._pose_is_free(*self._initial_pose[:2]):
+                raise UsageError(f"parameter initial_pose: ({self._initial_pose[0]:g}, {self._initial_pose[1]:g}) is "
+                                 f"outside the free space of {p['map_yaml']}")
+        elif self._initial_pose is not None and not all(math.isfinite(v) for v in self._initial_pose):
+            raise UsageError("parameter initial_pose: must be finite")
         self.mcl: MonteCarloLocalization | None = None
         self._geometry = None
         self._geometry_key = None
@@ -118,6 +125,10 @@ class MclNode(Node):
         src = p["map_yaml"] or "the 'map' topic"
         self.get_logger().info(f"mcl ready: map from {src}, {self.config.max_particles} particles max, "
                                f"sensor_model={self.config.sensor_model}, seed={self.config.seed}")
+
+    def _pose_is_free(self, x: float, y: float) -> bool:
+        """True when ``(x, y)`` lies in a free cell of the map."""
+        return bool(self._map.is_free(x, y))
 
     # ------------------------------------------------------------------------------------------ inputs
     def _on_map(self, msg: OccupancyGrid) -> None:
