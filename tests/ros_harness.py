@@ -195,3 +195,28 @@ class RosTestEnv:
             self._lease.release()
             self._lease = None
         return logs
+
+
+def stderr_lines(text: str) -> List[str]:
+    """Non-empty lines of a process's stderr (pybullet's unconditional build banner left out)."""
+    return [s for s in text.splitlines() if s.strip() and not s.startswith("pybullet build time")]
+
+
+def assert_refused(cases: Sequence[tuple], env: Optional[Dict[str, str]] = None, timeout: float = 60.0) -> None:
+    """Start every ``(argv, needle)`` at once; each must end by itself with exit 2, one stderr line, no traceback,
+    that line containing ``needle``. (A command that accepted its bad input keeps running and fails here.)"""
+    procs = [(argv, needle, subprocess.Popen(list(argv), stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
+                                             env=env, stdin=subprocess.DEVNULL)) for argv, needle in cases]
+    failures = []
+    for argv, needle, p in procs:
+        try:
+            _, err = p.communicate(timeout=timeout)
+        except subprocess.TimeoutExpired:
+            p.kill()
+            p.communicate()
+            failures.append(f"{' '.join(argv)}: accepted (still running after {timeout:g} s)")
+            continue
+        lines = stderr_lines(err)
+        if p.returncode != 2 or len(lines) != 1 or "Traceback" in err or needle not in lines[0]:
+            failures.append(f"{' '.join(argv)}: exit {p.returncode}, stderr {err[-600:]!r}")
+    assert not failures, "\n".join(failures)

@@ -114,10 +114,14 @@ def test_recorder_sigkill_leaves_recoverable_chunks(ros, tmp_path):
     assert talker.wait(timeout=120) == 0, talker.log()
     from haql_ros.bag_recover import read_intact
 
+    from haql_ros.mcap_writer import partial_path
+
+    final, out = out, partial_path(out, rec.pid)  # the recorder writes <out>.<pid>.part until a clean close
     ros.wait_until(lambda: out.exists() and len(read_intact(out).messages) == 4 * 40,
                    "160 messages in finished chunks", watch=[rec])
     rec.send_signal(signal.SIGKILL)
     assert rec.wait(timeout=10) == -signal.SIGKILL
+    assert not final.exists()  # never a half-file under the final name
 
     with open(out, "rb") as fh, pytest.raises(McapError):
         make_reader(fh).get_summary()  # no footer: the file really was cut off

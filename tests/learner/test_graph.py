@@ -118,7 +118,8 @@ def test_killed_node_stops_the_run_with_a_readable_bag(tmp_path):
         while time.monotonic() < deadline and victim is None:
             time.sleep(0.5)
             lrn = logs / "learner_q_0.log"
-            if lrn.exists() and bag.exists() and bag.stat().st_size > 20000:
+            part = next(iter(bag.parent.glob(bag.name + ".*.part")), None)  # the recording until it closes
+            if lrn.exists() and part is not None and part.stat().st_size > 20000:
                 for c in _children(proc.pid):
                     if "simulator" in Path(f"/proc/{c}/cmdline").read_bytes().decode(errors="replace"):
                         victim = c

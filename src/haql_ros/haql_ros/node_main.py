@@ -41,14 +41,19 @@ def _install_polite_signal_handlers() -> None:
     ``ExternalShutdownException`` between callbacks) and chains to the Python handler it found;
     Python's default SIGINT handler would raise ``KeyboardInterrupt`` at an arbitrary bytecode,
     e.g. half-way through writing a record. So the handler installed here ignores the first
-    signal (rclpy's shutdown ends the node) and raises ``KeyboardInterrupt`` only on a second one,
-    as an escape hatch from a callback that never returns.
+    signal (rclpy's shutdown ends the node) and raises ``KeyboardInterrupt`` only on a second one
+    more than 2 s later, as an escape hatch from a callback that never returns. (A node whose launcher dies
+    gets SIGTERM from the kernel and from its parent watch at about the same time: that must not cut the
+    recorder's close short.)
     """
-    seen = []
+    import time
+
+    seen: list = []
 
     def handler(signum, frame):  # noqa: ARG001 - signal handler signature
-        seen.append(signum)
-        if len(seen) > 1:
+        now = time.monotonic()
+        seen.append(now)
+        if now - seen[0] > 2.0:
             raise KeyboardInterrupt
 
     for sig in (signal.SIGINT, signal.SIGTERM):
@@ -116,6 +121,7 @@ def _watch_parent() -> None:
     def watch() -> None:
         while not gone():
             time.sleep(0.25)
+        time.sleep(0.5)  # the kernel's PR_SET_PDEATHSIG signal, if any, comes first
         os.kill(os.getpid(), signal.SIGTERM)
 
     threading.Thread(target=watch, name="haql-parent-watch", daemon=True).start()
@@ -170,7 +176,7 @@ def run_node(
         print(f"{label}: error: {exc}", file=sys.stderr, flush=True)
         code = 1
     except Exception as exc:  # noqa: BLE001
-        if node is not None and not rclpy.ok():
+        if not rclpy.ok():
             # A signal shut the context down while the executor was between waits (e.g. building
             # its wait set): rcl reports an invalid context. That is a normal shutdown.
             code = 0

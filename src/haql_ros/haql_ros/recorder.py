@@ -123,10 +123,14 @@ class Recorder(Node):
         self.get_logger().info(
             f"recording {'topics ' + ', '.join(self.wanted) if self.wanted else 'all topics'} to {self.writer.part} "
             f"(renamed to {self.output} when closed; after a crash: haql-bag-recover {self.writer.part})")
-        self._scan_timer = self.create_timer(float(p["discovery_period"]), self._scan)
-        flush_period = float(p["flush_period"])
-        self._flush_timer = self.create_timer(flush_period, self.writer.flush) if flush_period > 0 else None
-        self._scan()
+        try:
+            self._scan_timer = self.create_timer(float(p["discovery_period"]), self._scan)
+            flush_period = float(p["flush_period"])
+            self._flush_timer = self.create_timer(flush_period, self.writer.flush) if flush_period > 0 else None
+            self._scan()
+        except BaseException:  # e.g. stopped during start-up: still a complete (empty) bag, never a stray .part
+            self.writer.close()
+            raise
 
     # -- discovery --------------------------------------------------------------------------
     def _candidates(self) -> List[Tuple[str, str]]:
