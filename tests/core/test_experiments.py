@@ -321,3 +321,23 @@ def test_tables_agree_with_raw_sessions(tmp_path):
     t_rows = list(csv.DictReader(open(tmp_path / "ttest.csv")))
     ref = stats.student_t_test(q, data["room"]["haql"]["steps"])
     assert float(t_rows[11]["t"]) == pytest.approx(ref.t[11], rel=1e-5) and int(t_rows[11]["df"]) == 4
+
+
+def test_truncated_session_file_is_moved_aside_and_rerun_identically(tmp_path, capsys):
+    """Issue 17: a truncated .npz (its key still readable or not) is not 'done': named, moved to corrupt/, rerun."""
+    spec = _unknown_spec(sessions=3, episodes=25)
+    _, full = _run(spec, tmp_path / "full")
+    tasks = runner.plan_tasks([spec], 3, tmp_path / "part")
+    runner.run_tasks(tasks, workers=1, progress=False)
+    victims = [Path(tasks[1].path), Path(tasks[4].path)]
+    for i, p in enumerate(victims):
+        data = p.read_bytes()
+        p.write_bytes(data[: len(data) // 2] if i == 0 else data[:-40])  # cut in the middle / only the zip index
+    info = runner.run_tasks(tasks, workers=1, progress=False)
+    err = capsys.readouterr().err
+    assert info["ran"] == 2 and info["skipped"] == len(tasks) - 2
+    for p in victims:
+        assert str(p) in err and (p.parent / "corrupt" / p.name).exists()
+    part = runner.load_sessions(spec, tmp_path / "part")
+    for algo in ("q", "haql"):
+        np.testing.assert_array_equal(full["room"][algo]["steps"], part["room"][algo]["steps"])
