@@ -55,11 +55,9 @@ def _declared(package: str, executable: str) -> set[str]:
     if (package, executable) == ("haql_sim", "simulator"):
         return set(SimConfig.describe())
     if (package, executable) == ("haql_ros", "recorder"):
-        import haql_ros.recorder as rec
+        from haql_ros.recorder import recorder_parameters
 
-        tree = ast.parse(Path(rec.__file__).read_text())
-        return {n.args[0].value for n in ast.walk(tree) if isinstance(n, ast.Call)
-                and getattr(n.func, "attr", "") == "declare_parameter" and isinstance(n.args[0], ast.Constant)}
+        return set(recorder_parameters())
     raise AssertionError(f"unexpected node {package}/{executable}")
 
 

@@ -26,6 +26,7 @@ import time
 from pathlib import Path
 
 import numpy as np
+from haql_core.cli_errors import cli_main
 
 __all__ = ["ChildCpuSampler", "graph_rate", "in_process_median", "in_process_rate", "main"]
 
@@ -132,6 +133,7 @@ class ChildCpuSampler:
         return out
 
 
+@cli_main("haql-robot-bench")
 def main(argv=None) -> int:
     """Console entry point ``haql-robot-bench``."""
     from .main_job import DEMO_GEOMETRY, DEMO_MAP

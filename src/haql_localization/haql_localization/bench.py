@@ -33,6 +33,7 @@ import time
 from pathlib import Path
 
 import numpy as np
+from haql_core.cli_errors import cli_main
 
 __all__ = ["main", "run_accuracy", "run_global_starts", "run_speed"]
 
@@ -234,6 +235,7 @@ def _versions() -> dict:
     return out
 
 
+@cli_main("haql-mcl-bench")
 def main(argv=None) -> int:
     """Entry point of ``haql-mcl-bench``."""
     from .core import LocalizationError, MclConfig

@@ -16,6 +16,7 @@ from pathlib import Path
 from typing import List, Optional
 
 from ament_index_python.packages import PackageNotFoundError, get_package_prefix
+from haql_core.cli_errors import cli_main
 
 
 class ResolveError(LookupError):
@@ -47,6 +48,7 @@ def resolve_executable(package: str, executable: str) -> Path:
     raise ResolveError(f"no executable '{executable}' in package '{package}'; available: {listing}")
 
 
+@cli_main("haql-ros2-run")
 def main(argv: Optional[List[str]] = None) -> int:
     """Console entry point ``haql-ros2-run``."""
     argv = list(sys.argv[1:] if argv is None else argv)

@@ -15,6 +15,7 @@ import sys
 import time
 
 import numpy as np
+from haql_core.cli_errors import cli_main
 
 from .core import SimConfig, SimError, Simulator
 
@@ -79,6 +80,7 @@ def bench_node(actions: int, seed: int) -> dict:
             "node_round_trips_per_s": actions / wall}
 
 
+@cli_main("haql-sim-bench")
 def main(argv=None) -> int:
     """Console script ``haql-sim-bench``."""
     p = argparse.ArgumentParser(prog="haql-sim-bench", description=__doc__,

@@ -9,6 +9,7 @@ from __future__ import annotations
 
 import argparse
 import sys
+from haql_core.cli_errors import cli_main
 
 KEYS = {"w": 0, "s": 1, "a": 2, "d": 3}
 
@@ -86,6 +87,7 @@ def _ros_loop(args) -> int:
     return 0
 
 
+@cli_main("teleop")
 def main(argv=None) -> int:
     """Console script ``teleop``."""
     p = argparse.ArgumentParser(prog="teleop", description=__doc__, formatter_class=argparse.RawTextHelpFormatter)
