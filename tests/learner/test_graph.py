@@ -215,7 +215,7 @@ def test_heuristic_node_restores_the_structure_records_of_a_checkpoint(ros, tmp_
     assert "bad.npz" in bad.log() and "Traceback" not in bad.log()
     neg = ros.run("haql_learner", "heuristic", "--ros-args", "-p", "batch_period:=-1.0", name="neg_heuristic")
     assert neg.wait(60.0) == 2
-    assert "parameter batch_period must be in [0, 1] s" in neg.log() and "Traceback" not in neg.log()
+    assert "parameter batch_period: -1.0 outside [0, 1]" in neg.log() and "Traceback" not in neg.log()
 
 
 def test_robot_bench_reports_both_rates_for_the_same_run(tmp_path, capsys):

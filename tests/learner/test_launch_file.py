@@ -6,7 +6,6 @@ resolves it, and every parameter it sets is one the node declares (a typo would 
 rclpy), and the launch shuts down when the learner exits.
 """
 
-import ast
 import dataclasses
 import importlib.util
 import sys

@@ -117,6 +117,31 @@ def test_kill9_of_the_launcher_leaves_no_node_and_a_readable_bag(tmp_path):
     assert not list(bag.parent.glob("k9.mcap.*.part"))
 
 
+def test_launcher_reports_a_killed_recorder_as_a_failure_with_the_recovery_command(tmp_path):
+    bag = tmp_path / "bags" / "rec.mcap"
+    proc = subprocess.Popen(_launch_cmd(tmp_path, bag), stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    try:
+        deadline, victim = time.monotonic() + 120, None
+        while time.monotonic() < deadline and victim is None:
+            time.sleep(0.5)
+            parts = list(bag.parent.glob("rec.mcap.*.part")) if bag.parent.exists() else []
+            if parts and parts[0].stat().st_size > 20000:
+                victim = int(parts[0].name.split(".")[-2])  # the recorder's pid is in its temporary name
+        assert victim is not None, "the recorder never recorded"
+        os.kill(victim, signal.SIGKILL)
+        out, err = proc.communicate(timeout=90)
+    finally:
+        if proc.poll() is None:
+            proc.kill()
+            proc.wait()
+    assert proc.returncode == 1, out + err
+    part = bag.parent / f"rec.mcap.{victim}.part"
+    assert f"haql-bag-recover {part}" in err and not bag.exists(), err
+    assert "haql-launch: bag" not in out  # the bag path is not printed as if it were fine
+    r = subprocess.run(["haql-bag-recover", str(part)], capture_output=True, text=True, timeout=60)
+    assert r.returncode == 0 and bag.exists(), r.stderr
+
+
 # -- finding 3: parameters ------------------------------------------------------------------------------------
 BAD_LEARNER = [("unknown", ["--ros-args", "-p", "episode:=3"], "episode"),
                ("nan", ["--ros-args", "-p", "eta:=nan"], "eta"),

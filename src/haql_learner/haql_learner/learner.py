@@ -63,7 +63,7 @@ class LearnerConfig:
     min_moves: int = 1
 
     def __post_init__(self):
-        check_fields(self, learner_parameters())  # names, types, finiteness, ranges: LEARNER_RANGES
+        check_fields(self, learner_parameters())  # types, finiteness, ranges (LEARNER_RANGES)
         if self.algorithm not in ("q", "haql"):
             raise ValueError(f"algorithm must be 'q' or 'haql', got {self.algorithm!r}")
         if self.episodes < 1:
