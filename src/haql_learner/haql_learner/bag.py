@@ -38,6 +38,7 @@ def iter_messages(path: Path, topics: list[str] | None = None):
     from mcap.reader import make_reader
     from mcap_ros2.decoder import DecoderFactory
 
+    summary = None
     try:
         with open(path, "rb") as f:
             head = f.read(8)
@@ -59,6 +60,9 @@ def iter_messages(path: Path, topics: list[str] | None = None):
         raise ValueError(f"{path}: cannot read ({exc.strerror or exc})") from None
     except Exception as exc:  # noqa: BLE001 - mcap raises many types for truncated/corrupt files
         msg = str(exc).splitlines()[0][:160] if str(exc) else ""
+        if summary is not None:  # a complete file (summary read) whose messages do not decode
+            raise ValueError(f"{path}: complete MCAP file, but its messages do not decode with the schemas it names "
+                             f"({type(exc).__name__}: {msg}); a foreign bag or another version of haql_msgs?") from None
         raise ValueError(f"{path}: truncated or corrupt MCAP bag ({type(exc).__name__}: {msg}); a recording cut "
                          f"off by a crash is rebuilt by: haql-bag-recover {path}") from None
 
@@ -83,6 +87,8 @@ def load_bag(path: Path, path_episodes=(5,)) -> RunData:
     seen: set[str] = set()
     for schema, channel, _, msg in iter_messages(path):
         name = schema.name if schema is not None else ""
+        if name not in seen:
+            _require_fields(path, name, msg)
         seen.add(name)
         if name == _STEP:
             key = (msg.algorithm, int(msg.session), int(msg.episode))
@@ -137,6 +143,19 @@ def load_bag(path: Path, path_episodes=(5,)) -> RunData:
     data.notes += _missing_topics(path, seen, last_haql_session is not None, visits_latest is not None,
                                   data.walls is not None)
     return data
+
+
+_FIELDS = {_STEP: ("algorithm", "session", "episode", "step", "estimate", "ground_truth"),
+           _SUMMARY: ("algorithm", "session", "episode", "steps", "reached_goal"),
+           _HEURISTIC: ("rows", "cols", "direction", "iteration", "sketch")}
+
+
+def _require_fields(path: Path, schema: str, msg) -> None:
+    """A message named like ours must have our fields (a foreign bag can reuse the names)."""
+    missing = [f for f in _FIELDS.get(schema, ()) if not hasattr(msg, f)]
+    if missing:
+        raise ValueError(f"{path}: {schema} messages lack {', '.join(missing)}: a foreign definition of the type "
+                         "(not a bag of this haql_msgs)")
 
 
 def _missing_topics(path: Path, seen: set, haql: bool, visits: bool, walls: bool) -> list[str]:
