@@ -11,6 +11,9 @@ node cleanly with exit code 0; a :class:`FatalError` (or any exception while bui
 node) prints one line ``<node>: error: <message>`` and returns exit code 1 (2 for a
 :class:`UsageError`, i.e. a user mistake such as a bad parameter). Any other exception also
 gives one line and exit code 1; set ``HAQL_TRACEBACK=1`` to get the traceback as well.
+Malformed ``--ros-args`` (``-p seed``, ``--ros-args --bogus``) or arguments that are not ROS arguments are
+refused before the node is built: one line, exit code 2. With ``HAQL_PARENT_PID`` set (``haql-launch`` sets it)
+the node shuts down cleanly when that process is gone.
 """
 
 from __future__ import annotations
