@@ -118,7 +118,8 @@ def test_killed_node_stops_the_run_with_a_readable_bag(tmp_path):
         while time.monotonic() < deadline and victim is None:
             time.sleep(0.5)
             lrn = logs / "learner_q_0.log"
-            if lrn.exists() and bag.exists() and bag.stat().st_size > 20000:
+            part = next(iter(bag.parent.glob(bag.name + ".*.part")), None)  # the recording until it closes
+            if lrn.exists() and part is not None and part.stat().st_size > 20000:
                 for c in _children(proc.pid):
                     if "simulator" in Path(f"/proc/{c}/cmdline").read_bytes().decode(errors="replace"):
                         victim = c
@@ -214,7 +215,7 @@ def test_heuristic_node_restores_the_structure_records_of_a_checkpoint(ros, tmp_
     assert "bad.npz" in bad.log() and "Traceback" not in bad.log()
     neg = ros.run("haql_learner", "heuristic", "--ros-args", "-p", "batch_period:=-1.0", name="neg_heuristic")
     assert neg.wait(60.0) == 2
-    assert "parameter batch_period must be in [0, 1] s" in neg.log() and "Traceback" not in neg.log()
+    assert "parameter batch_period: -1.0 outside [0, 1]" in neg.log() and "Traceback" not in neg.log()
 
 
 def test_robot_bench_reports_both_rates_for_the_same_run(tmp_path, capsys):

@@ -53,6 +53,7 @@ class RunData:
             episodes' start poses (:mod:`haql_learner.optimum`), drawn in Fig 24.
         settings: run settings the optimum needs: ``map`` (map_server yaml, "" = default arena), the simulator's
             ``translation_stop``, the learner's ``epsilon``; absent keys mean the defaults.
+        notes: one-line remarks on the input for the report (missing topics, unreadable bags left out).
     """
 
     episodes: list[dict] = field(default_factory=list)
@@ -63,6 +64,7 @@ class RunData:
     walls: tuple | None = None
     optimal_paths: dict = field(default_factory=dict)
     settings: dict = field(default_factory=dict)
+    notes: list = field(default_factory=list)
 
     def algorithms(self) -> list[str]:
         """Algorithms present, Q-learning first."""
