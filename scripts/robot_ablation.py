@@ -47,6 +47,8 @@ VARIANTS = [
     ("4-connected, wall, turnable", "turnable", 4, "wall", 5.0),
     ("8-connected, order, turnable", "turnable", 8, "order", 5.0),
     ("8-connected, wall, turnable", "turnable", 8, "wall", 5.0),
+    ("8-connected, wall, turnable, eta 1", "turnable", 8, "wall", 1.0),
+    ("8-connected, wall, turnable, eta 20", "turnable", 8, "wall", 20.0),
 ]
 DEFAULT = "8-connected, wall, contact (default)"
 

@@ -3,7 +3,7 @@
 Launches the node graph (``haql-launch``) on haql_sim's default 10 m arena (Sec. 6.3) for one HAQL and one
 Q-learning session of 6 episodes with a 3,000-step cap, records ``bags/<run>.mcap``, runs ``haql-analyze`` on
 the bag, and prints where the report and figures are. With seed 0 both sessions share episodes 1-4 (3,000,
-506, 1,465 and 3,000 steps: two of them capped); HAQL then takes 100 and 232 steps with the heuristic built from
+506, 1,465 and 3,000 steps: two of them capped); HAQL then takes 36 and 55 steps with the heuristic built from
 them, Q-learning hits the cap twice (the in-process driver gives the same numbers: the drivers are equivalent).
 ``--arena demo`` runs the shipped 5 m x 5 m demo room instead (``maps/demo_room.yaml``: 10 x 10 cells, one
 interior wall, a pillar; goal 4.25 <= x, y <= 4.75 m).
