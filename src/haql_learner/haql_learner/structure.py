@@ -60,17 +60,17 @@ def diagonal_passable(passable: np.ndarray) -> np.ndarray:
     for j, (dx, dy) in enumerate(DIAGONAL_OFFSETS):
         ex = DIRECTION_OFFSETS.index((dx, 0))
         ey = DIRECTION_OFFSETS.index((0, dy))
-        for iy in range(ny):
-            jy = iy + dy
-            if not 0 <= jy < ny:
-                continue
-            for ix in range(nx):
-                jx = ix + dx
-                if not 0 <= jx < nx:
-                    continue
-                out[iy, ix, j] = bool(passable[iy, ix, ex] and passable[iy, jx, ey]
-                                      and passable[iy, ix, ey] and passable[jy, ix, ex])
+        for iy, ix, jy, jx in _neighbour_pairs(ny, nx, dx, dy):
+            out[iy, ix, j] = bool(passable[iy, ix, ex] and passable[iy, jx, ey]
+                                  and passable[iy, ix, ey] and passable[jy, ix, ex])
     return out
+
+
+def _neighbour_pairs(ny: int, nx: int, dx: int, dy: int):
+    """Every ``(iy, ix, jy, jx)`` of a cell and its neighbour at offset ``(dx, dy)`` inside an ny x nx grid."""
+    for iy in range(max(0, -dy), min(ny, ny - dy)):
+        for ix in range(max(0, -dx), min(nx, nx - dx)):
+            yield iy, ix, iy + dy, ix + dx
 
 
 def direction_of_angle(theta: float) -> int:
@@ -164,15 +164,10 @@ class StructureFromExploration:
         out = np.zeros((ny, nx, 4), dtype=bool)
         for d, (dx, dy) in enumerate(DIRECTION_OFFSETS):
             opp = (d + 2) % 4
-            for iy in range(ny):
-                jy = iy + dy
-                if not 0 <= jy < ny:
+            for iy, ix, jy, jx in _neighbour_pairs(ny, nx, dx, dy):
+                if not (sk[iy, ix] and sk[jy, jx]):
                     continue
-                for ix in range(nx):
-                    jx = ix + dx
-                    if not 0 <= jx < nx or not (sk[iy, ix] and sk[jy, jx]):
-                        continue
-                    ok = self.moves[iy, ix, d] + self.moves[jy, jx, opp]
-                    bad = self.failures[iy, ix, d] + self.failures[jy, jx, opp]
-                    out[iy, ix, d] = ok >= min_moves and ok >= bad
+                ok = self.moves[iy, ix, d] + self.moves[jy, jx, opp]
+                bad = self.failures[iy, ix, d] + self.failures[jy, jx, opp]
+                out[iy, ix, d] = ok >= min_moves and ok >= bad
         return out
