@@ -34,7 +34,7 @@ class Param:
         default: default value; its type is the parameter's type (bool, int, float, str, list of float/str).
         doc: one-line description.
         lo, hi: inclusive bounds of a number (None = unbounded on that side).
-        choices: allowed values of a string.
+        choices: allowed values (of a string or a number).
         read_only: fixed when the node starts.
         lo_open, hi_open: ``lo`` / ``hi`` itself is excluded.
     """
@@ -75,8 +75,7 @@ class Param:
         if kind in (int, float):
             value = self._number(name, value, kind)
             self._check_range(name, value)
-            return value
-        if not isinstance(value, str):
+        elif not isinstance(value, str):
             raise ParamError(f"parameter {name}: expected a string, got {value!r}")
         if self.choices and value not in self.choices:
             raise ParamError(f"parameter {name}: {value!r} is not one of {', '.join(map(str, self.choices))}")

@@ -211,8 +211,6 @@ def build_robot_heuristic(structure: StructureFromExploration, goal: GoalRegion,
     """
     if tie_break not in TIE_BREAKS:
         raise ValueError(f"tie_break must be one of {', '.join(TIE_BREAKS)}, got {tie_break!r}")
-    if connectivity not in CONNECTIVITIES:
-        raise ValueError(f"connectivity must be 4 or 8, got {connectivity}")
     sp = structure.space
     cx = sp.config.cells_x
     goal_cells = goal.cells(sp)

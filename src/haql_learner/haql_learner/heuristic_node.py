@@ -55,9 +55,10 @@ _PARAMS = {
     "min_moves": Param(1, "minimum observed moves between two sketch cells for the heuristic to cross their border",
                        0, 10**9),
     "connectivity": Param(8, "Heuristic Backpropagation over 4 (the paper's side moves) or 8 neighbours "
-                          "(corner-safe diagonals at cost sqrt(2)) when the request gives none", 4, 8),
+                          "(corner-safe diagonals at cost sqrt(2)) when the request gives none",
+                          choices=CONNECTIVITIES),
     "tie_break": Param("wall", "equally short routes when the request gives none: 'order' (fixed direction order, "
-                       "the paper) or 'wall' (fewest bump records first)", choices=("order", "wall")),
+                       "the paper) or 'wall' (fewest bump records first)", choices=TIE_BREAKS),
     "eta": Param(5.0, "eta of Eq. (12), reported in the Heuristic message (the learner applies it)", 0.0, 1e6),
     "pose_topic": Param("mcl_pose", "pose estimate topic (geometry_msgs/PoseWithCovarianceStamped)"),
     "publish_every": Param(100, "publish the visit map every this many steps (0 = only on build)", 0, 10**9),
@@ -82,9 +83,6 @@ class HeuristicNode(Node):
         self.p = declare_config(self, {**_PARAMS, **geometry_parameters()}, readme="src/haql_learner/README.md")
         try:
             self.space, self.goal = geometry_from_values(self.p)
-            if int(self.p["connectivity"]) not in CONNECTIVITIES or self.p["tie_break"] not in TIE_BREAKS:
-                raise ValueError(f"connectivity: must be 4 or 8 and tie_break one of {', '.join(TIE_BREAKS)}, got "
-                                 f"{self.p['connectivity']!r} and {self.p['tie_break']!r}")
         except ValueError as exc:
             raise UsageError(f"parameter {str(exc).splitlines()[0]}") from None
         self.structure = StructureFromExploration(self.space)

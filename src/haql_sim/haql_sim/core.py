@@ -473,10 +473,6 @@ class Simulator:
                 return Pose2D(float(x), float(y), float(th))
         raise SimError(f"{m.source or 'map'}: no collision-free pose with {need:.2f} m clearance found")
 
-    def stop_radius(self, x: float, y: float) -> float:
-        """Body radius that ends a translation from ``(x, y)`` (:meth:`World.stop_radius` of ``translation_stop``)."""
-        return self._world.stop_radius(self.config.translation_stop, x, y)
-
     def _kinematic(self, act: MacroAction):
         """Sweep the body along the commanded path; stop at the first contact (bisection)."""
         cfg, w = self.config, self._world
@@ -488,7 +484,7 @@ class Simulator:
             sign, turn = (1.0 if act == MacroAction.AHEAD else -1.0), 0.0
         else:
             d, sign, turn = 0.0, 0.0, (cfg.turn_angle if act == MacroAction.TURN_LEFT else -cfg.turn_angle)
-        radius = self.stop_radius(x0, y0) if translating else 0.0
+        radius = w.stop_radius(cfg.translation_stop, x0, y0) if translating else 0.0
         if cfg.query_engine == "boxes":
             s_free, dx, dy, dt, length = kernels.macro_action_motion(
                 x0, y0, t0, sign, d, dh, turn, cfg.substep_distance, cfg.substep_angle, cfg.contact_tolerance,

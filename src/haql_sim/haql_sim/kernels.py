@@ -30,6 +30,7 @@ __all__ = [
     "sonar_cone_ranges",
     "sonar_cone_ranges_numpy",
     "sweep_free_fraction",
+    "translation_stop_radius",
 ]
 
 
@@ -234,6 +235,21 @@ def disc_hits_boxes_numpy(x, y, radius, boxes) -> bool:
 
 
 @njit(cache=True)
+def translation_stop_radius(x: float, y: float, half_length: float, half_width: float, turnable: bool,
+                            boxes: np.ndarray) -> float:
+    """Body radius that ends a translation started at ``(x, y)`` (``SimConfig.translation_stop``).
+
+    ``turnable``: the circumscribed circle, so the robot stops while it can still turn in place; 0 (the
+    rectangular footprint, stop at contact) for ``contact``, and also when the circle already touches a wall at
+    the start (a pose placed there by hand), so such a robot can still move as with ``contact``.
+    """
+    circ = math.hypot(half_length, half_width)
+    if not turnable or disc_hits_boxes(x, y, circ, boxes):
+        return 0.0
+    return circ
+
+
+@njit(cache=True)
 def body_hits_boxes(x: float, y: float, theta: float, half_length: float, half_width: float, radius: float,
                     boxes: np.ndarray) -> bool:
     """The footprint test (``radius <= 0``) or the disc test of ``radius`` (the turn-clear body, ``radius > 0``)."""
@@ -383,7 +399,8 @@ def odometry_step(before: np.ndarray, after: np.ndarray, odom: np.ndarray, cov: 
 # ------------------------------------------------------------------------------------- optimum lattice
 # Kernels of haql_sim.optimum: the noise-free macro-actions over a pose lattice (nodes at cell centres of a
 # ``resolution`` grid, ``headings`` equally spaced headings). Their reference is the simulator itself:
-# tests/sim check the lattice values against plain searches with Simulator.execute on small maps.
+# tests/sim replay the optimal paths with Simulator.execute and check the values against breadth-first
+# searches over the exact poses on small maps.
 GOAL_NODE = -1
 """Successor code of a lattice transition that ends inside the goal region."""
 NO_NODE = -2
@@ -396,10 +413,9 @@ def noise_free_action(x: float, y: float, t: float, action: int, step_distance: 
                       half_width: float, turnable: bool, clearance: np.ndarray, cox: float, coy: float,
                       cres: float, boxes: np.ndarray):
     """End pose ``(x, y, theta)`` of a macro-action (0 AHEAD, 1 BACK, 2 TURN_LEFT, 3 TURN_RIGHT) without noise."""
-    circ = math.hypot(half_length, half_width)
     if action < 2:
         sign, turn = (1.0 if action == 0 else -1.0), 0.0
-        radius = circ if turnable and not disc_hits_boxes(x, y, circ, boxes) else 0.0
+        radius = translation_stop_radius(x, y, half_length, half_width, turnable, boxes)
     else:
         sign, turn, radius = 0.0, (turn_angle if action == 2 else -turn_angle), 0.0
     s, dx, dy, dt, _ = macro_action_motion(x, y, t, sign, step_distance, 0.0, turn, substep_distance,

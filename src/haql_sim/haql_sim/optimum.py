@@ -21,7 +21,6 @@ the true optimum everywhere. The lattice values are cached per arena and setting
 
 from __future__ import annotations
 
-import dataclasses
 import hashlib
 import json
 import math
@@ -153,10 +152,8 @@ class OptimalActions:
         return valid
 
     def _cache_key(self) -> str:
-        c = self.config
-        fields = {f.name: getattr(c, f.name) for f in dataclasses.fields(c)
-                  if f.name in ("step_distance", "turn_angle", "substep_distance", "substep_angle",
-                                "contact_tolerance", "translation_stop")}
+        fields = {k: getattr(self.config, k) for k in ("step_distance", "turn_angle", "substep_distance",
+                                                         "substep_angle", "contact_tolerance", "translation_stop")}
         h = hashlib.sha256()
         h.update(json.dumps({"version": _VERSION, "fields": fields, "goal": self.goal.tolist(),
                              "epsilon": self.epsilon, "resolution": self.resolution, "headings": self.headings,

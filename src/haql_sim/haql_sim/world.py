@@ -174,16 +174,9 @@ class World:
         return self._clearance_list[i][j]
 
     def stop_radius(self, rule: str, x: float, y: float) -> float:
-        """Radius of the body that ends a translation started at ``(x, y)`` under ``SimConfig.translation_stop``.
-
-        ``turnable``: the circumscribed circle, so the robot stops while it can still turn in place; 0 (the
-        rectangular footprint, stop at contact) for ``contact``, and also when the circle already touches a wall
-        at the start (a pose placed there by hand), so such a robot can still move as with ``contact``.
-        """
-        r = robot.CIRCUMSCRIBED_RADIUS
-        if rule != "turnable" or kernels.disc_hits_boxes(x, y, r, self.boxes):
-            return 0.0
-        return r
+        """:func:`kernels.translation_stop_radius` of the ``SimConfig.translation_stop`` ``rule`` at ``(x, y)``."""
+        return kernels.translation_stop_radius(x, y, robot.BODY_LENGTH / 2, robot.BODY_WIDTH / 2, rule == "turnable",
+                                               self.boxes)
 
     def place(self, x: float, y: float, theta: float, z: float = 0.0) -> None:
         """Move the robot's base_link frame to a planar pose (no physics)."""
