@@ -115,6 +115,9 @@ class RosTestEnv:
         self.env = dict(os.environ, ROS_DOMAIN_ID=str(self.domain_id),
                         ROS_AUTOMATIC_DISCOVERY_RANGE="LOCALHOST", PYTHONUNBUFFERED="1")
         self.context = Context()
+        from haql_ros.qos import use_dds_profiles
+
+        use_dds_profiles()  # as every node does (haql_ros.node_main)
         rclpy.init(context=self.context, domain_id=self.domain_id)
         self.node = rclpy.create_node(name, context=self.context)
         self.executor = SingleThreadedExecutor(context=self.context)

@@ -118,9 +118,11 @@ class ChildCpuSampler:
                     stat = Path(f"/proc/{pid}/stat").read_text().rsplit(")", 1)[1].split()
                     if int(stat[1]) != me:
                         continue
-                    name = self.cpu[pid][0] if pid in self.cpu else _script_name(pid)
+                    # Read the name every time: a child caught between fork and exec (subprocess runs a
+                    # preexec_fn there) still shows this process's command line.
+                    name = _script_name(pid)
                 except (OSError, IndexError, ValueError):
-                    continue  # gone meanwhile, or a zombie (empty command line) never seen alive
+                    continue  # gone meanwhile, or a zombie (empty command line): its last reading counts
                 self.cpu[pid] = (name, (int(stat[11]) + int(stat[12])) / tick)
             if self._stop.wait(self.period):
                 return

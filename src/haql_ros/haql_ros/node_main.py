@@ -28,6 +28,8 @@ import rclpy
 from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
 from rclpy.node import Node
 
+from .qos import use_dds_profiles
+
 
 class FatalError(RuntimeError):
     """A node cannot continue; ``run_node`` prints the message in one line and exits 1."""
@@ -158,6 +160,7 @@ def run_node(
     if problem:
         print(f"{label}: error: {problem}", file=sys.stderr, flush=True)
         return 2
+    use_dds_profiles()
     rclpy.init(args=argv)
     _watch_parent()
     node = None

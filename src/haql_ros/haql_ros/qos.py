@@ -13,6 +13,8 @@ to every publisher, like rosbag2's ``Rosbag2QoS::adapt_request_to_offers``.
 
 from __future__ import annotations
 
+import os
+from pathlib import Path
 from typing import Iterable, List
 
 from rclpy.duration import Duration
@@ -23,6 +25,19 @@ from rclpy.qos import (
     QoSProfile,
     ReliabilityPolicy,
 )
+
+DDS_PROFILES = Path(__file__).with_name("fastdds_profiles.xml")
+
+
+def use_dds_profiles() -> None:
+    """Point Fast DDS at :data:`DDS_PROFILES` (service responses wait for discovery) unless the user set a file.
+
+    Call before ``rclpy.init``: Fast DDS reads ``FASTRTPS_DEFAULT_PROFILES_FILE`` when the first participant is
+    created. A user's own ``FASTRTPS_DEFAULT_PROFILES_FILE`` / ``FASTDDS_DEFAULT_PROFILES_FILE`` wins.
+    """
+    if not (os.environ.get("FASTRTPS_DEFAULT_PROFILES_FILE") or os.environ.get("FASTDDS_DEFAULT_PROFILES_FILE")):
+        os.environ["FASTRTPS_DEFAULT_PROFILES_FILE"] = str(DDS_PROFILES)
+
 
 RELIABLE = QoSProfile(depth=10, reliability=ReliabilityPolicy.RELIABLE, durability=DurabilityPolicy.VOLATILE)
 SENSOR = QoSProfile(depth=5, reliability=ReliabilityPolicy.BEST_EFFORT, durability=DurabilityPolicy.VOLATILE)
