@@ -10,7 +10,7 @@ any simulation, filtering or learning:
 * ``mcl`` stand-in: pairs ``odom`` and ``sonar`` by stamp and publishes ``mcl_pose``
   (geometry_msgs/PoseWithCovarianceStamped) with that stamp;
 * this process (learner stand-in): calls ``execute_action`` and waits for the ``mcl_pose`` of the answered
-  stamp, as ``haql_learner.learner_node.GraphEnvironment.step`` does; publishes ``learning_step``.
+  stamp, as ``haql_learner.nodes.learner_node.GraphEnvironment.step`` does; publishes ``learning_step``.
 
 ``--recorder`` adds ``ros2 run haql_ros recorder`` on every topic. The rate is an upper bound for any
 rclpy implementation of the graph on this machine: the real nodes do the same messaging plus their work.
@@ -160,8 +160,8 @@ def main() -> int:
             except subprocess.TimeoutExpired:
                 p.kill()
         lease.release()
-    from haql_learner.bench import in_process_median
-    from haql_learner.state import GEOMETRY_PARAMETERS
+    from haql_learner.cli.bench import in_process_median
+    from haql_learner.core.state import GEOMETRY_PARAMETERS
 
     geometry = {k: v for k, (v, _) in GEOMETRY_PARAMETERS.items()}
     mine = in_process_median(3, "q", 3, 1500, 0, 10000, "", geometry)

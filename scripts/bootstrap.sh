@@ -62,7 +62,11 @@ done
 if [ "${#changed[@]}" -gt 0 ]; then
   say "colcon build: ${changed[*]}"
   t1=$SECONDS
-  for pkg in "${changed[@]}"; do rm -f "build/$pkg/colcon_build.rc"; done
+  for pkg in "${changed[@]}"; do
+    rm -f "build/$pkg/colcon_build.rc"
+    # A python package's build and install copies keep modules that were moved or deleted in src: rebuild clean.
+    if [ -f "src/$pkg/setup.py" ]; then rm -rf "build/$pkg/build" install/"$pkg"/lib/python3*/site-packages/"$pkg"; fi
+  done
   set +e
   env -u PYTHONDONTWRITEBYTECODE colcon build --base-paths src --build-base build --install-base install \
       --parallel-workers "${HAQL_BUILD_WORKERS:-2}" --packages-select "${changed[@]}" \

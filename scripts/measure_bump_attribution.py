@@ -18,13 +18,13 @@ import math
 import numpy as np
 from tqdm import tqdm
 
-from haql_learner.driver import session_seeds
-from haql_learner.heuristic import NO_ACTION, RobotAction, build_robot_heuristic
-from haql_learner.learner import LearnerConfig
-from haql_learner.session import run_session
-from haql_learner.simulated import SimulatedRobot, SimulatedRobotConfig
-from haql_learner.state import GoalRegion, StateSpace
-from haql_learner.structure import direction_of_angle, translation_heading
+from haql_learner.core.session import session_seeds
+from haql_learner.core.heuristic import NO_ACTION, RobotAction, build_robot_heuristic
+from haql_learner.core.learner import LearnerConfig
+from haql_learner.core.session import run_session
+from haql_learner.core.simulated import SimulatedRobot, SimulatedRobotConfig
+from haql_learner.core.state import GoalRegion, StateSpace
+from haql_learner.core.structure import direction_of_angle, translation_heading
 
 
 class _Stop(Exception):

@@ -29,11 +29,12 @@ from multiprocessing import get_context
 from pathlib import Path
 
 import numpy as np
-from haql_learner.driver import make_environment, session_seeds
-from haql_learner.learner import LearnerConfig
-from haql_learner.metrics import RunData, optimum_rows
-from haql_learner.optimum import add_optimum
-from haql_learner.session import run_session
+from haql_learner.core.session import session_seeds
+from haql_learner.core.simulated import make_environment
+from haql_learner.core.learner import LearnerConfig
+from haql_learner.core.metrics import RunData, optimum_rows
+from haql_learner.core.optimum import add_optimum
+from haql_learner.core.session import run_session
 
 # (name, translation_stop, heuristic_connectivity, heuristic_tie_break, eta)
 VARIANTS = [

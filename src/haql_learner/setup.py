@@ -22,13 +22,13 @@ setup(
     license="Apache-2.0",
     entry_points={
         "console_scripts": [
-            "heuristic = haql_learner.heuristic_node:main",
-            "learner = haql_learner.learner_node:entry",
-            "haql-launch = haql_learner.launcher:main",
-            "haql-robot = haql_learner.driver:entry",
-            "haql-analyze = haql_learner.analysis:entry",
-            "haql-main = haql_learner.main_job:main",
-            "haql-robot-bench = haql_learner.bench:main",
+            "heuristic = haql_learner.nodes.heuristic_node:main",
+            "learner = haql_learner.nodes.learner_node:entry",
+            "haql-launch = haql_learner.cli.launcher:main",
+            "haql-robot = haql_learner.cli.driver:entry",
+            "haql-analyze = haql_learner.cli.analysis:entry",
+            "haql-main = haql_learner.cli.main_job:main",
+            "haql-robot-bench = haql_learner.cli.bench:main",
         ],
     },
 )

@@ -33,7 +33,7 @@ def test_values_match_closed_form():
 
 
 def test_policy_iteration_on_the_packaged_25x25_map():
-    from haql_core.cli import packaged_map
+    from haql_core.gridworld import packaged_map
 
     w = GridWorld.load(packaged_map("room25.txt"))
     pi = policy_iteration(w)

@@ -124,7 +124,7 @@ def test_backprop_rejects_no_goal():
 
 def test_backprop_on_the_packaged_room_first_iteration_has_two_states():
     """Sec. 6.1.2: "in the first image, there are only two states that lead to the final state" (upper right)."""
-    from haql_core.cli import packaged_map
+    from haql_core.gridworld import packaged_map
 
     w = GridWorld.load(packaged_map("room25.txt"))
     hp = heuristic_backpropagation(w, w.goal_states)

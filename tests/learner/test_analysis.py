@@ -6,12 +6,12 @@ import sys
 import numpy as np
 import pytest
 from bagutil import write_bag
-from haql_learner.analysis import analyze_path
-from haql_learner.analysis import main as analyze_main
-from haql_learner.bag import load_bag
-from haql_learner.driver import main as robot_main
-from haql_learner.metrics import episode_lengths_from_steps, steps_matrix, table_iii
-from haql_learner.results import load_results
+from haql_learner.cli.analysis import analyze_path
+from haql_learner.cli.analysis import main as analyze_main
+from haql_learner.core.bag import load_bag
+from haql_learner.cli.driver import main as robot_main
+from haql_learner.core.metrics import episode_lengths_from_steps, steps_matrix, table_iii
+from haql_learner.core.results import load_results
 from scipy import stats
 
 
@@ -116,7 +116,7 @@ def test_truncated_foreign_and_missing_inputs_exit_2(tmp_path, capsys):
         sch = w.register_msgdef("std_msgs/msg/String", "string data\n")
         w.write_message("/chatter", sch, {"data": "hi"}, log_time=1, publish_time=1)
         w.finish()
-    r = subprocess.run([sys.executable, "-m", "haql_learner.analysis", str(cut)], capture_output=True, text=True)
+    r = subprocess.run([sys.executable, "-m", "haql_learner.cli.analysis", str(cut)], capture_output=True, text=True)
     assert r.returncode == 2 and "truncated" in r.stderr and len(r.stderr.strip().splitlines()) == 1
     for path, word in ((other, "not an MCAP"), (foreign, "no haql_msgs"), (tmp_path / "missing.mcap", "no such file")):
         assert analyze_main([str(path)]) == 2

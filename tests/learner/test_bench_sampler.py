@@ -6,7 +6,7 @@ import time
 
 
 def test_a_child_seen_before_exec_is_named_by_the_script_it_then_runs(tmp_path):
-    from haql_learner.bench import ChildCpuSampler
+    from haql_learner.cli.bench import ChildCpuSampler
 
     script = tmp_path / "spinner"
     script.write_text("import time\nt = time.process_time()\nwhile time.process_time() - t < 0.3:\n    pass\n")

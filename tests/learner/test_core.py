@@ -6,24 +6,24 @@ import sys
 
 import numpy as np
 import pytest
-from haql_learner.environment import IdealizedRobot
-from haql_learner.heuristic import (
+from haql_learner.core.environment import IdealizedRobot
+from haql_learner.core.heuristic import (
     NO_ACTION,
     RobotAction,
     RobotHeuristic,
     build_robot_heuristic,
     heuristic_backpropagation_cells_weighted,
 )
-from haql_learner.learner import (
+from haql_learner.core.learner import (
     LearnerConfig,
     TabularLearner,
     heuristic_values,
     q_update,
     select_action,
 )
-from haql_learner.session import run_session
-from haql_learner.state import GoalRegion, StateSpace, StateSpaceConfig
-from haql_learner.structure import DIAGONAL_OFFSETS, DIRECTION_OFFSETS, StructureFromExploration, diagonal_passable
+from haql_learner.core.session import run_session
+from haql_learner.core.state import GoalRegion, StateSpace, StateSpaceConfig
+from haql_learner.core.structure import DIAGONAL_OFFSETS, DIRECTION_OFFSETS, StructureFromExploration, diagonal_passable
 
 
 def test_sectors_centred_on_cardinal_directions():
@@ -271,14 +271,14 @@ def test_checkpoint_resume_continues_the_session(tmp_path):
 
 def test_cores_import_without_rclpy():
     code = ("import sys; sys.modules['rclpy'] = None\n"
-            "import haql_learner.session, haql_learner.heuristic, haql_learner.structure, haql_learner.learner\n"
-            "import haql_learner.metrics\n")
+            "import haql_learner.core.session, haql_learner.core.heuristic, haql_learner.core.structure, haql_learner.core.learner\n"
+            "import haql_learner.core.metrics\n")
     subprocess.run([sys.executable, "-c", code], check=True)
 
 
 def test_particles_option_below_the_kld_minimum_lowers_the_minimum():
-    from haql_learner.driver import particle_bounds
-    from haql_learner.simulated import SimulatedRobot, SimulatedRobotConfig
+    from haql_learner.core.simulated import particle_bounds
+    from haql_learner.core.simulated import SimulatedRobot, SimulatedRobotConfig
 
     assert particle_bounds(10000) == {"max_particles": 10000, "min_particles": 500}
     env = SimulatedRobot(SimulatedRobotConfig(sim_seed=1, mcl_seed=2, particles=100))
@@ -293,7 +293,8 @@ def test_particles_option_below_the_kld_minimum_lowers_the_minimum():
 def test_session_branches_after_the_heuristic_is_built(tmp_path):
     """A checkpoint at the end of episode 4 (simulator streams included) continues exactly as an uninterrupted
     session, and with other heuristic settings branches from the same episodes 1-4 (scripts/robot_ablation.py)."""
-    from haql_learner.driver import make_environment, session_seeds
+    from haql_learner.core.session import session_seeds
+    from haql_learner.core.simulated import make_environment
 
     lss, sim_seed, mcl_seed = session_seeds(0, 2)
     cfg = LearnerConfig(algorithm="haql", episodes=6, max_steps=5000)

@@ -16,13 +16,13 @@ pytest.importorskip("haql_msgs")
 
 from smallmap import GEOMETRY, write_small_map
 
-from haql_learner.bag import load_bag
-from haql_learner.driver import session_seeds
-from haql_learner.learner import LearnerConfig
-from haql_learner.metrics import steps_matrix
-from haql_learner.session import run_session
-from haql_learner.simulated import SimulatedRobot, SimulatedRobotConfig
-from haql_learner.state import geometry_from_values
+from haql_learner.core.bag import load_bag
+from haql_learner.core.session import session_seeds
+from haql_learner.core.learner import LearnerConfig
+from haql_learner.core.metrics import steps_matrix
+from haql_learner.core.session import run_session
+from haql_learner.core.simulated import SimulatedRobot, SimulatedRobotConfig
+from haql_learner.core.state import geometry_from_values
 
 pytestmark = pytest.mark.timeout(240)
 
@@ -32,7 +32,7 @@ SEED, EPISODES, CAP, PARTICLES = 3, 5, 400, 2000
 
 def _launch_cmd(tmp_path, bag, algorithms="haql,q", cap=CAP, episodes=EPISODES, localization="truth"):
     y = write_small_map(tmp_path / "map")
-    cmd = [sys.executable, "-m", "haql_learner.launcher", "--algorithms", algorithms, "--sessions", "1",
+    cmd = [sys.executable, "-m", "haql_learner.cli.launcher", "--algorithms", algorithms, "--sessions", "1",
            "--episodes", str(episodes), "--max-steps", str(cap), "--seed", str(SEED), "--map", str(y),
            "--particles", str(PARTICLES), "--bag", str(bag), "--timeout", "30", "--param", "visit_threshold=1.0"]
     if localization == "truth":
@@ -164,7 +164,7 @@ def test_learner_node_resumes_from_its_checkpoint(ros, tmp_path):
     ros.wait_until(lambda: len(summaries) >= 1 and ck.exists(), "the first episode and its checkpoint", 60)
     first.proc.send_signal(signal.SIGKILL)
     first.wait(10)
-    from haql_learner.learner import TabularLearner
+    from haql_learner.core.learner import TabularLearner
 
     saved = len(TabularLearner.load(ck)[1]["episodes"])
     assert saved >= 1 and saved >= len(summaries)  # every reported episode was checkpointed first
@@ -180,11 +180,11 @@ def test_learner_node_resumes_from_its_checkpoint(ros, tmp_path):
 def test_heuristic_node_restores_the_structure_records_of_a_checkpoint(ros, tmp_path):
     from haql_ros.service import call_service
 
-    from haql_learner import conversions as conv
-    from haql_learner.environment import IdealizedRobot
-    from haql_learner.heuristic import build_robot_heuristic
-    from haql_learner.learner import TabularLearner
-    from haql_learner.structure import StructureFromExploration
+    from haql_learner.nodes import conversions as conv
+    from haql_learner.core.environment import IdealizedRobot
+    from haql_learner.core.heuristic import build_robot_heuristic
+    from haql_learner.core.learner import TabularLearner
+    from haql_learner.core.structure import StructureFromExploration
     from haql_msgs.srv import BuildHeuristic
 
     space, goal = geometry_from_values(GEOMETRY)
@@ -219,7 +219,7 @@ def test_heuristic_node_restores_the_structure_records_of_a_checkpoint(ros, tmp_
 
 
 def test_robot_bench_reports_both_rates_for_the_same_run(tmp_path, capsys):
-    from haql_learner.bench import main
+    from haql_learner.cli.bench import main
 
     out = tmp_path / "bench.json"
     assert main(["--episodes", "2", "--max-steps", "40", "--particles", "2000", "--out", str(out)]) == 0
@@ -239,7 +239,7 @@ def test_robot_bench_reports_both_rates_for_the_same_run(tmp_path, capsys):
 
 def test_main_job_records_a_bag_and_writes_the_report(tmp_path):
     """haql-main (the README's main command) end to end, shortened: demo room, 1 episode, 30-step cap."""
-    r = subprocess.run([sys.executable, "-m", "haql_learner.main_job", "--arena", "demo", "--episodes", "1",
+    r = subprocess.run([sys.executable, "-m", "haql_learner.cli.main_job", "--arena", "demo", "--episodes", "1",
                         "--max-steps", "30", "--particles", "2000", "--run-name", "smoke"],
                        cwd=tmp_path, capture_output=True, text=True, timeout=200)
     assert r.returncode == 0, r.stdout + r.stderr

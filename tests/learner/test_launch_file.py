@@ -38,9 +38,9 @@ def _stub_launch(monkeypatch):
 
 def _declared(package: str, executable: str) -> set[str]:
     """Parameter names the node declares (from the registries the nodes declare them from)."""
-    from haql_learner import heuristic_node, learner_node
-    from haql_learner.learner import LearnerConfig
-    from haql_learner.state import GEOMETRY_PARAMETERS
+    from haql_learner.nodes import heuristic_node, learner_node
+    from haql_learner.core.learner import LearnerConfig
+    from haql_learner.core.state import GEOMETRY_PARAMETERS
     from haql_localization import mcl_node
     from haql_localization.core import MclConfig
     from haql_sim.core import SimConfig

@@ -36,7 +36,7 @@ def _run(*argv, cwd=None, timeout=120):
 
 def _launch_cmd(tmp_path, bag, episodes=3, cap=100000):
     y = write_small_map(tmp_path / "map")
-    cmd = [sys.executable, "-m", "haql_learner.launcher", "--algorithms", "q", "--sessions", "1", "--episodes",
+    cmd = [sys.executable, "-m", "haql_learner.cli.launcher", "--algorithms", "q", "--sessions", "1", "--episodes",
            str(episodes), "--max-steps", str(cap), "--seed", "3", "--map", str(y), "--bag", str(bag),
            "--timeout", "30", "--executable", f"mcl={HELPER}"]
     for k, v in GEOMETRY.items():
@@ -52,7 +52,7 @@ def test_existing_bag_survives_a_second_launch_and_haql_main_byte_for_byte(tmp_p
     bag.write_bytes(payload)
     r = subprocess.run(_launch_cmd(tmp_path, bag), capture_output=True, text=True, timeout=60)
     assert str(bag) in _one_line_error(r) and "--overwrite" in r.stderr
-    r = _run("haql_learner.main_job", "--run-name", "run", "--bags", str(bag.parent), cwd=tmp_path)
+    r = _run("haql_learner.cli.main_job", "--run-name", "run", "--bags", str(bag.parent), cwd=tmp_path)
     assert str(bag) in _one_line_error(r) and "--overwrite" in r.stderr
     assert bag.read_bytes() == payload
     assert sorted(p.name for p in bag.parent.iterdir()) == ["run.mcap"]  # nothing started, no logs
@@ -180,13 +180,13 @@ def test_launcher_refuses_bad_values_before_starting_anything(tmp_path, args, ne
     (tmp_path / "map" / "weird.yaml").write_text(y.read_text() + "mode: weird\n")
     args = [a.replace("MAPDIR", str(tmp_path / "map")) for a in args]
     bag = tmp_path / "bags" / "x.mcap"
-    r = _run("haql_learner.launcher", "--bag", str(bag), *args, timeout=60)
+    r = _run("haql_learner.cli.launcher", "--bag", str(bag), *args, timeout=60)
     assert needle in _one_line_error(r)
     assert not bag.parent.exists()
 
 
 def test_launcher_coerces_an_integer_for_a_float_parameter():
-    from haql_learner.launcher import _check_flags, _parser
+    from haql_learner.cli.launcher import _check_flags, _parser
 
     _, learner, _, _ = _check_flags(_parser().parse_args(["--param", "alpha=1", "--param", "epsilon=0"]))
     assert learner["alpha"] == 1.0 and isinstance(learner["alpha"], float) and learner["epsilon"] == 0.0
@@ -201,14 +201,14 @@ def test_haql_robot_refuses_bad_values_before_any_work(tmp_path, cmd, args, need
     (tmp_path / "map" / "weird.yaml").write_text(y.read_text() + "mode: weird\n")
     args = [a.replace("MAPDIR", str(tmp_path / "map")) for a in args]
     out = tmp_path / "out"
-    r = _run("haql_learner.driver", cmd, "--env", "ideal", "--episodes", "2", "--out", str(out), *args)
+    r = _run("haql_learner.cli.driver", cmd, "--env", "ideal", "--episodes", "2", "--out", str(out), *args)
     assert needle in _one_line_error(r)
     assert not (out / "config.json").exists()
 
 
 # -- finding 4: resume verifies ------------------------------------------------------------------------------
 def _reproduce(out: Path):
-    r = _run("haql_learner.driver", "reproduce", "--env", "ideal", "--sessions", "2", "--episodes", "5",
+    r = _run("haql_learner.cli.driver", "reproduce", "--env", "ideal", "--sessions", "2", "--episodes", "5",
              "--acceleration-episode", "3", "--workers", "1", "--no-analysis", "--out", str(out))
     assert r.returncode == 0, r.stderr
     return r
@@ -244,19 +244,19 @@ def test_truncated_session_files_are_rerun_with_results_equal_to_an_uninterrupte
 def test_reproduce_names_an_unreadable_config_and_the_settings_that_differ(tmp_path):
     out = tmp_path / "out"
     _reproduce(out)
-    r = _run("haql_learner.driver", "reproduce", "--env", "ideal", "--sessions", "2", "--episodes", "5",
+    r = _run("haql_learner.cli.driver", "reproduce", "--env", "ideal", "--sessions", "2", "--episodes", "5",
              "--acceleration-episode", "3", "--eta", "7", "--workers", "1", "--no-analysis", "--out", str(out))
     line = _one_line_error(r)
     assert "learner.eta" in line and "5.0" in line and "7.0" in line
     cfg = out / "config.json"
     cfg.write_text(cfg.read_text()[:50])
-    r = _run("haql_learner.driver", "reproduce", "--env", "ideal", "--out", str(out), "--no-analysis")
+    r = _run("haql_learner.cli.driver", "reproduce", "--env", "ideal", "--out", str(out), "--no-analysis")
     assert str(cfg) in _one_line_error(r)
 
 
 def test_kill9_of_reproduce_leaves_no_worker(tmp_path):
     out = tmp_path / "out"
-    proc = subprocess.Popen([sys.executable, "-m", "haql_learner.driver", "reproduce", "--env", "ideal", "--sessions",
+    proc = subprocess.Popen([sys.executable, "-m", "haql_learner.cli.driver", "reproduce", "--env", "ideal", "--sessions",
                              "40", "--episodes", "30", "--workers", "2", "--no-analysis", "--out", str(out)],
                             stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True)
     workers: set[int] = set()
@@ -286,12 +286,12 @@ def test_output_paths_that_cannot_be_written_give_one_line(tmp_path):
     blocker = tmp_path / "file"
     blocker.write_text("x")
     out = _reproduce(tmp_path / "res") and tmp_path / "res"
-    cases = [("haql_learner.analysis", str(out), "--out", str(blocker / "report")),
-             ("haql_learner.driver", "reproduce", "--env", "ideal", "--sessions", "1", "--episodes", "1",
+    cases = [("haql_learner.cli.analysis", str(out), "--out", str(blocker / "report")),
+             ("haql_learner.cli.driver", "reproduce", "--env", "ideal", "--sessions", "1", "--episodes", "1",
               "--out", str(blocker / "robot")),
-             ("haql_learner.driver", "run", "--env", "ideal", "--episodes", "1", "--out", str(blocker / "run")),
+             ("haql_learner.cli.driver", "run", "--env", "ideal", "--episodes", "1", "--out", str(blocker / "run")),
              ("haql_core.cli", "fig61", "--structure-episodes", "1", "--out", str(blocker / "fig")),
-             ("haql_learner.launcher", "--bag", str(blocker / "x.mcap"))]
+             ("haql_learner.cli.launcher", "--bag", str(blocker / "x.mcap"))]
     for argv in cases:
         r = _run(*argv)
         line = _one_line_error(r)
@@ -301,7 +301,7 @@ def test_output_paths_that_cannot_be_written_give_one_line(tmp_path):
 def test_bad_map_yaml_through_haql_robot_run_is_one_line(tmp_path):
     bad = tmp_path / "bad.yaml"
     bad.write_text("image: nothere.pgm\nresolution: 0.05\norigin: [0, 0, 0]\n")
-    r = _run("haql_learner.driver", "run", "--env", "sim", "--episodes", "1", "--map", str(bad))
+    r = _run("haql_learner.cli.driver", "run", "--env", "sim", "--episodes", "1", "--map", str(bad))
     assert str(bad) in _one_line_error(r)
 
 
@@ -315,10 +315,10 @@ def test_truncated_bag_error_names_haql_bag_recover_and_a_directory_keeps_the_go
     write_bag(good, [("q", 0, e, poses, True) for e in range(1, 4)])
     cut = tmp_path / "bags" / "cut.mcap"
     cut.write_bytes(good.read_bytes()[: good.stat().st_size // 2])
-    r = _run("haql_learner.analysis", str(cut), "--out", str(tmp_path / "r1"))
+    r = _run("haql_learner.cli.analysis", str(cut), "--out", str(tmp_path / "r1"))
     line = _one_line_error(r)
     assert "haql-bag-recover" in line and str(cut) in line
-    r = _run("haql_learner.analysis", str(tmp_path / "bags"), "--out", str(tmp_path / "r2"))
+    r = _run("haql_learner.cli.analysis", str(tmp_path / "bags"), "--out", str(tmp_path / "r2"))
     assert r.returncode == 0, r.stderr
     assert "cut.mcap" in r.stderr
     report = (tmp_path / "r2" / "report.md").read_text()
@@ -335,5 +335,5 @@ def test_a_foreign_bag_reusing_our_type_name_is_called_foreign_not_truncated(tmp
         sch = w.register_msgdef("haql_msgs/msg/EpisodeSummary", "string data\n")
         w.write_message("/episode_summary", sch, {"data": "hi"}, log_time=1, publish_time=1)
         w.finish()
-    line = _one_line_error(_run("haql_learner.analysis", str(bag), "--out", str(tmp_path / "r")))
+    line = _one_line_error(_run("haql_learner.cli.analysis", str(bag), "--out", str(tmp_path / "r")))
     assert "foreign" in line and "truncated" not in line

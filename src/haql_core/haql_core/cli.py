@@ -17,16 +17,15 @@ import os
 import sys
 import time
 import warnings
-from importlib import resources
 from pathlib import Path
 
 import numpy as np
 
 from .cli_errors import cli_main
-from .gridworld import GridWorld, MapError, MapWarning
+from .gridworld import GridWorld, MapError, MapWarning, packaged_map
 from .session import LearnerParams, run_learning
 
-__all__ = ["build_parser", "load_world", "main", "packaged_map"]
+__all__ = ["build_parser", "load_world", "main"]
 
 PROG = "haql-grid"
 
@@ -40,11 +39,6 @@ class _Parser(argparse.ArgumentParser):
 
 class UserError(Exception):
     """A user mistake reported as one line with exit code 2."""
-
-
-def packaged_map(name: str) -> Path:
-    """Path of a map shipped with the package (``room25.txt`` for Sec. 6.1, ``room55.txt`` for benchmarks)."""
-    return Path(str(resources.files("haql_core").joinpath("maps", name)))
 
 
 MAX_MAP_CELLS = 1_000_000

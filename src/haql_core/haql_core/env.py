@@ -7,7 +7,7 @@ from typing import ClassVar
 import gymnasium as gym
 from gymnasium import spaces
 
-from .gridworld import GridWorld
+from .gridworld import GridWorld, packaged_map
 
 __all__ = ["GridWorldEnv"]
 
@@ -58,8 +58,6 @@ class GridWorldEnv(gym.Env):
                 f"render_mode must be one of {self.metadata['render_modes']}, got {render_mode!r}"
             )
         if world is None:
-            from .cli import packaged_map
-
             world = GridWorld.load(packaged_map("room25.txt"))
         elif not isinstance(world, GridWorld):
             world = GridWorld.load(world)

@@ -16,13 +16,14 @@ which is how experiments 6.2.2 (close a passage) and 6.2.3 (move the goal) chang
 from __future__ import annotations
 
 import warnings
+from importlib import resources
 from enum import IntEnum
 from functools import cached_property
 from pathlib import Path
 
 import numpy as np
 
-__all__ = ["ACTION_DELTAS", "OPPOSITE", "Action", "GridWorld", "MapError", "MapWarning"]
+__all__ = ["ACTION_DELTAS", "OPPOSITE", "Action", "GridWorld", "MapError", "MapWarning", "packaged_map"]
 
 
 class Action(IntEnum):
@@ -469,3 +470,8 @@ def _read(path) -> str:
         raise _err(
             str(path), 0, f"cannot read map ({exc.__class__.__name__}: {exc})"
         ) from None
+
+
+def packaged_map(name: str) -> Path:
+    """Path of a map shipped with the package (``room25.txt`` for Sec. 6.1, ``room55.txt`` for benchmarks)."""
+    return Path(str(resources.files("haql_core").joinpath("maps", name)))

@@ -20,7 +20,7 @@ from haql_core.cli_errors import cli_main
 
 __all__ = ["DEMO_GEOMETRY", "DEMO_MAP", "main"]
 
-DEMO_MAP = Path(__file__).resolve().parent / "maps" / "demo_room.yaml"
+DEMO_MAP = Path(__file__).resolve().parents[1] / "maps" / "demo_room.yaml"
 """The shipped 5 m x 5 m demo room (map_server yaml + pgm)."""
 
 DEMO_GEOMETRY = {"cells_x": 10, "cells_y": 10, "goal_x_min": 4.25, "goal_x_max": 4.75, "goal_y_min": 4.25,

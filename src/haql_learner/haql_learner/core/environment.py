@@ -3,7 +3,7 @@
 * :class:`IdealizedRobot` -- perfect localization in a box with rectangular walls and the paper's
   macro-actions (ahead/back 0.5 m, turns of 0.35 rad); the fast model used by tests and for the
   measurements of issue 7.
-* :class:`SimulatedRobot` (in :mod:`haql_learner.simulated`) -- the pybullet simulator core of ``haql_sim``
+* :class:`SimulatedRobot` (in :mod:`haql_learner.core.simulated`) -- the pybullet simulator core of ``haql_sim``
   plus Monte Carlo localization of ``haql_localization``, called in the lockstep order of the node graph.
 
 Both return an :class:`Observation` per reset/action: the pose estimate the learner acts on, the true
@@ -44,7 +44,7 @@ class Observation:
 
 
 class RobotEnvironment(Protocol):
-    """Episode interface used by :func:`haql_learner.session.run_session`."""
+    """Episode interface used by :func:`haql_learner.core.session.run_session`."""
 
     def reset(self) -> Observation:
         """Place the robot at a random pose, re-initialise localization, return the first observation."""

@@ -50,7 +50,7 @@ class RunData:
         walls: optional (occupied bool[rows, cols] with row 0 at the lowest y, resolution m, (origin_x, origin_y))
             of the arena, drawn under the figures.
         optimal_paths: {(session, episode): float[n, 3]} noise-free optimal paths (x, y, theta) from the
-            episodes' start poses (:mod:`haql_learner.optimum`), drawn in Fig 24.
+            episodes' start poses (:mod:`haql_learner.core.optimum`), drawn in Fig 24.
         settings: run settings the optimum needs: ``map`` (map_server yaml, "" = default arena), the simulator's
             ``translation_stop``, the learner's ``epsilon``; absent keys mean the defaults.
         notes: one-line remarks on the input for the report (missing topics, unreadable bags left out).

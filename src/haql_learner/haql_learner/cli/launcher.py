@@ -28,7 +28,8 @@ from pathlib import Path
 
 from haql_core.cli_errors import cli_main, die_with_parent
 
-from .driver import particle_bounds, session_seeds
+from ..core.session import session_seeds
+from ..core.simulated import particle_bounds
 
 __all__ = ["GraphRun", "main"]
 
@@ -248,13 +249,13 @@ def _check_flags(a) -> tuple[list[str], dict, dict, dict]:
     """Validate every flag before anything starts; return (algorithms, learner, geometry, executables).
 
     Learner values (``--episodes``, ``--eta``, ``--param``, ...) go through the learner node's own parameter
-    table (:func:`haql_learner.learner_node.learner_node_parameters`), geometry through the state grid's.
+    table (:func:`haql_learner.nodes.learner_node.learner_node_parameters`), geometry through the state grid's.
     """
     from haql_core.params import ParamError, build_config, check_values, parse_assignment
 
-    from .learner import LearnerConfig
-    from .learner_node import learner_node_parameters
-    from .state import geometry_from_values, geometry_parameters
+    from ..core.learner import LearnerConfig
+    from ..nodes.learner_node import learner_node_parameters
+    from ..core.state import geometry_from_values, geometry_parameters
 
     algs = [s.strip() for s in a.algorithms.split(",") if s.strip()]
     if not algs or set(algs) - {"q", "haql"}:

@@ -2,7 +2,7 @@
 
 Runs one session with the same seed, map and parameters in both drivers:
 
-1. in-process (:class:`~haql_learner.simulated.SimulatedRobot`: the simulator and MCL cores, no ROS), timed from
+1. in-process (:class:`~haql_learner.core.simulated.SimulatedRobot`: the simulator and MCL cores, no ROS), timed from
    the first reset to the end of the session, ``--repeat`` times (median rate; a 1-2 s run varies by up to 2x
    on a shared machine; every run must take the same steps);
 2. through the node graph (``haql-launch``: simulator, mcl, heuristic, learner, recorder as separate
@@ -34,11 +34,11 @@ __all__ = ["ChildCpuSampler", "graph_rate", "in_process_median", "in_process_rat
 def in_process_rate(algorithm: str, episodes: int, max_steps: int, seed: int, particles: int, map_yaml: str,
                     geometry: dict) -> dict:
     """One in-process session; returns steps per episode, actions and wall seconds."""
-    from .driver import session_seeds
-    from .learner import LearnerConfig
-    from .session import run_session
-    from .simulated import SimulatedRobot, SimulatedRobotConfig
-    from .state import geometry_from_values
+    from ..core.session import session_seeds
+    from ..core.learner import LearnerConfig
+    from ..core.session import run_session
+    from ..core.simulated import SimulatedRobot, SimulatedRobotConfig
+    from ..core.state import geometry_from_values
 
     lss, sim_seed, mcl_seed = session_seeds(seed, 0)
     env = SimulatedRobot(SimulatedRobotConfig(sim_seed=sim_seed, mcl_seed=mcl_seed, particles=particles,
@@ -70,7 +70,7 @@ def in_process_median(repeat: int, *args) -> dict:
 
 def graph_rate(bag: Path) -> dict:
     """Steps per episode and actions/s between the first and last learning_step of a one-session graph-run bag."""
-    from .bag import iter_messages
+    from ..core.bag import iter_messages
 
     times, per_episode = [], {}
     for _, _, message, msg in iter_messages(bag, topics=["/learning_step"]):
@@ -157,7 +157,7 @@ def main(argv=None) -> int:
               file=sys.stderr)
         return 2
     from .launcher import main as launch
-    from .state import GEOMETRY_PARAMETERS
+    from ..core.state import GEOMETRY_PARAMETERS
 
     geometry = {k: v for k, (v, _) in GEOMETRY_PARAMETERS.items()}
     map_yaml, extra = "", []

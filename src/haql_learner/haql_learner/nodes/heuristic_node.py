@@ -1,7 +1,7 @@
 """ROS 2 node ``heuristic`` (``ros2 run haql_learner heuristic``): Heuristics from Exploration over the graph.
 
-A thin wrapper around :class:`~haql_learner.structure.StructureFromExploration` and
-:func:`~haql_learner.heuristic.build_robot_heuristic` (Bianchi et al. (2008), Sec. 4, 6.3):
+A thin wrapper around :class:`~haql_learner.core.structure.StructureFromExploration` and
+:func:`~haql_learner.core.heuristic.build_robot_heuristic` (Bianchi et al. (2008), Sec. 4, 6.3):
 
 * subscribes to the pose estimates (``mcl_pose``) and to ``learning_step`` (the action and ``bumped`` of each
   step, whose stamp is the stamp of the estimate after it); it feeds the same records as the in-process
@@ -44,9 +44,9 @@ from haql_msgs.msg import Heuristic, LearningStep
 from haql_msgs.srv import BuildHeuristic, QueryHeuristic
 
 from . import conversions as conv
-from .heuristic import CONNECTIVITIES, NO_ACTION, TIE_BREAKS, RobotAction, build_robot_heuristic
-from .state import geometry_from_values, geometry_parameters
-from .structure import StructureFromExploration
+from ..core.heuristic import CONNECTIVITIES, NO_ACTION, TIE_BREAKS, RobotAction, build_robot_heuristic
+from ..core.state import geometry_from_values, geometry_parameters
+from ..core.structure import StructureFromExploration
 
 __all__ = ["HeuristicNode", "main"]
 
@@ -105,7 +105,7 @@ class HeuristicNode(Node):
         self.create_service(QueryHeuristic, "query_heuristic", self._on_query)
 
     def _restore(self, path: Path) -> None:
-        from .learner import TabularLearner
+        from ..core.learner import TabularLearner
 
         try:
             _, extra, arrays = TabularLearner.load(path)

@@ -2,7 +2,7 @@
 
 Built in two stages (Bianchi et al. (2008), Sec. 4 and 6.3, Figs 21-22):
 
-1. **Structure from Exploration** (:mod:`haql_learner.structure`): thresholded visit counts (the sketch)
+1. **Structure from Exploration** (:mod:`haql_learner.core.structure`): thresholded visit counts (the sketch)
    and the observed cell-to-cell moves between sketch cells.
 2. **Heuristic Backpropagation** (Sec. 4.2) over that move graph, started from *every* cell that meets the
    goal region (iteration 0); each newly reached cell gets the direction (map frame) of the already-defined
@@ -13,7 +13,7 @@ Two versions of stage 2 (``connectivity``):
 * ``4`` -- the paper's: the four side neighbours, one step each (breadth-first backpropagation); routes are
   staircases of 90-degree turns.
 * ``8`` (default) -- a generalisation for the robot: the diagonal neighbours too, each allowed only where both
-  side cells are passable (:func:`~haql_learner.structure.diagonal_passable`, no wall corner is cut), at cost
+  side cells are passable (:func:`~haql_learner.core.structure.diagonal_passable`, no wall corner is cut), at cost
   sqrt(2) against 1 for a side move (Dijkstra, :func:`haql_core.heuristic.heuristic_backpropagation_weighted`).
 
 Ties between equally short routes (``tie_break``): ``order`` keeps the first direction in E, N, W, S (then NE,
@@ -121,7 +121,7 @@ def heuristic_backpropagation_cells_weighted(passable: np.ndarray, goal_cells: l
         passable: bool[cells_y, cells_x, 4] symmetric side edges (see ``StructureFromExploration.passable``).
         goal_cells: row-major cell indices to start from.
         cells_x: number of columns.
-        connectivity: 8 adds the diagonals of :func:`~haql_learner.structure.diagonal_passable` (cost sqrt(2));
+        connectivity: 8 adds the diagonals of :func:`~haql_learner.core.structure.diagonal_passable` (cost sqrt(2));
             4 uses the side moves only.
         tie_key: optional float[cells_y, cells_x]; among equally short routes the next cell with the smallest key
             wins, then the first move in E, N, W, S, NE, NW, SW, SE order.

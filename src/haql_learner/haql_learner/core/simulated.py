@@ -19,9 +19,10 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from .environment import Observation
+from .environment import IdealizedRobot, Observation
 
-__all__ = ["SimulatedRobot", "SimulatedRobotConfig", "as_transmitted", "geometry_as_transmitted"]
+__all__ = ["SimulatedRobot", "SimulatedRobotConfig", "as_transmitted", "geometry_as_transmitted", "make_environment",
+           "particle_bounds"]
 
 
 def _f32(values) -> np.ndarray:
@@ -77,7 +78,7 @@ def _fields(cls) -> set[str]:
 
 
 class SimulatedRobot:
-    """:class:`~haql_learner.environment.RobotEnvironment` backed by the simulator and MCL cores."""
+    """:class:`~haql_learner.core.environment.RobotEnvironment` backed by the simulator and MCL cores."""
 
     def __init__(self, config: SimulatedRobotConfig):
         """Create the simulator and the particle filter (imports are local: the cores are optional)."""
@@ -88,7 +89,6 @@ class SimulatedRobot:
         )
         from haql_sim.core import SimConfig, Simulator
 
-        from .driver import particle_bounds
 
         if config.localization not in ("mcl", "truth"):
             raise ValueError(f"localization must be 'mcl' or 'truth', got {config.localization!r}")
@@ -147,3 +147,31 @@ class SimulatedRobot:
     def close(self) -> None:
         """Release the simulator (pybullet client)."""
         self.sim.close()
+
+
+def particle_bounds(particles: int) -> dict:
+    """MCL particle bounds of a ``--particles N`` option: at most N, at least min(N, MclConfig's 500)."""
+    from haql_localization.core import MclConfig
+
+    return {"max_particles": int(particles), "min_particles": min(int(particles), MclConfig.min_particles)}
+
+
+def make_environment(kind: str, sim_seed: int, mcl_seed: int, particles: int = 10000, map_yaml: str = "",
+                     walls=(), sim: dict | None = None):
+    """The robot environment of a session.
+
+    ``sim``: simulator + MCL; ``sim-truth``: simulator with the true pose as estimate; ``ideal``: the
+    idealized empty box of :class:`IdealizedRobot` (perfect localization, no simulator); ``ideal-arena``: the
+    same model with the wall rectangles of haql_sim's default arena. ``sim``: SimConfig fields for the simulator.
+    """
+    if kind == "ideal":
+        return IdealizedRobot(np.random.default_rng(sim_seed), walls=walls)
+    if kind == "ideal-arena":
+        from haql_sim.arena import default_arena_walls
+
+        return IdealizedRobot(np.random.default_rng(sim_seed), walls=default_arena_walls())
+    if kind in ("sim", "sim-truth"):
+        return SimulatedRobot(SimulatedRobotConfig(sim_seed=sim_seed, mcl_seed=mcl_seed, particles=particles,
+                                                   map_yaml=map_yaml, sim_overrides=tuple((sim or {}).items()),
+                                                   localization="truth" if kind == "sim-truth" else "mcl"))
+    raise ValueError(f"unknown environment {kind!r} (expected sim, sim-truth, ideal or ideal-arena)")

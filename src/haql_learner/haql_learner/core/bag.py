@@ -1,4 +1,4 @@
-"""Thin MCAP reading layer: a ROS 2 bag of a robot run -> :class:`~haql_learner.metrics.RunData`.
+"""Thin MCAP reading layer: a ROS 2 bag of a robot run -> :class:`~haql_learner.core.metrics.RunData`.
 
 Decodes with ``mcap`` + ``mcap_ros2.decoder`` from the schemas stored in the bag (no ROS installation needed).
 Messages used (by schema name, whatever the topic):

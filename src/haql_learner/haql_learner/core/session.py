@@ -1,7 +1,7 @@
 """One learning session of the robot experiment: episodes of Q-learning or HAQL (Bianchi et al. (2008), Sec. 6.3).
 
 The loop is the lockstep protocol of the node graph (ARCHITECTURE.md), written once and driven either
-in-process (:mod:`haql_learner.driver`) or by the learner node, which plugs a ROS-backed environment in:
+in-process (:mod:`haql_learner.cli.driver`) or by the learner node, which plugs a ROS-backed environment in:
 
     reset -> estimate -> state s
     repeat: a = Eq. (10)(s); observation = env.step(a); s' = state(estimate);
@@ -27,7 +27,7 @@ from .learner import LearnerConfig, TabularLearner
 from .state import GoalRegion, StateSpace
 from .structure import StructureFromExploration
 
-__all__ = ["EpisodeRecord", "SessionResult", "StepRecord", "run_session"]
+__all__ = ["EpisodeRecord", "SessionResult", "StepRecord", "run_session", "session_seeds"]
 
 
 @dataclass(frozen=True)
@@ -219,3 +219,9 @@ def run_session(env: RobotEnvironment, config: LearnerConfig, rng: np.random.Gen
             on_episode(rec)
     result.visits = structure.visits.copy()
     return result
+
+
+def session_seeds(seed: int, session: int) -> tuple[np.random.SeedSequence, int, int]:
+    """(learner seed sequence, simulator seed, MCL seed) of one session."""
+    learner, sim, mcl = np.random.SeedSequence(seed, spawn_key=(session,)).spawn(3)
+    return learner, int(sim.generate_state(1)[0] & 0x7FFFFFFF), int(mcl.generate_state(1)[0] & 0x7FFFFFFF)

@@ -3,8 +3,8 @@
     haql-analyze results/robot              # in-process driver output
     haql-analyze bags/main.mcap --out results/main_report
 
-The metrics are the pure functions of :mod:`haql_learner.metrics`; reading is :mod:`haql_learner.results`
-(result directories) or :mod:`haql_learner.bag` (MCAP, ROS 2 profile). A truncated or foreign bag is a
+The metrics are the pure functions of :mod:`haql_learner.core.metrics`; reading is :mod:`haql_learner.core.results`
+(result directories) or :mod:`haql_learner.core.bag` (MCAP, ROS 2 profile). A truncated or foreign bag is a
 one-line error with exit code 2.
 """
 
@@ -19,8 +19,8 @@ from pathlib import Path
 import numpy as np
 from haql_core.cli_errors import cli_main
 
-from . import figures
-from .metrics import PAPER, TEST_NAME, RunData, optimum_rows, steps_matrix, table_iii
+from ..core import figures
+from ..core.metrics import PAPER, TEST_NAME, RunData, optimum_rows, steps_matrix, table_iii
 
 __all__ = ["analyze_path", "load_any", "main", "write_report"]
 
@@ -34,13 +34,13 @@ def load_any(path: Path) -> RunData:
     path = Path(path)
     if path.is_dir():
         if (path / "sessions").is_dir():
-            from .results import load_results
+            from ..core.results import load_results
 
             return load_results(path)
         bags = sorted(path.glob("*.mcap"))
         if not bags:
             raise ValueError(f"{path}: neither a results directory (sessions/) nor a directory with .mcap bags")
-        from .bag import load_bag
+        from ..core.bag import load_bag
 
         data = RunData(source=str(path))
         bad = []
@@ -63,7 +63,7 @@ def load_any(path: Path) -> RunData:
         return data
     if not path.exists():
         raise ValueError(f"{path}: no such file or directory")
-    from .bag import load_bag
+    from ..core.bag import load_bag
 
     return load_bag(path)
 
@@ -165,7 +165,7 @@ def write_report(data: RunData, out_dir: Path) -> Path:
 
 
 def _optimum_section(data: RunData) -> list[str]:
-    """HAQL against V* and T* (issue 12), when the rows carry them (:func:`haql_learner.optimum.add_optimum`)."""
+    """HAQL against V* and T* (issue 12), when the rows carry them (:func:`haql_learner.core.optimum.add_optimum`)."""
     rows = optimum_rows(data.episodes, "haql")
     if not rows:
         return []
@@ -190,14 +190,14 @@ def analyze_path(path: Path, out_dir: Path | None = None, optimum: bool = True,
                  translation_stop: str | None = None) -> Path:
     """Load ``path`` (results dir or bag) and write the report; default output ``<path>_report/``.
 
-    With ``optimum`` the episodes 5-9 get V* and T* (:func:`haql_learner.optimum.add_optimum`).
+    With ``optimum`` the episodes 5-9 get V* and T* (:func:`haql_learner.core.optimum.add_optimum`).
     """
     path = Path(path)
     data = load_any(path)
     if translation_stop:
         data.settings["translation_stop"] = translation_stop
     if optimum:
-        from .optimum import add_optimum
+        from ..core.optimum import add_optimum
 
         add_optimum(data, progress=sys.stderr.isatty())
     if out_dir is None:

@@ -11,9 +11,9 @@ from nav_msgs.msg import OccupancyGrid
 
 from haql_msgs.msg import EpisodeSummary, Heuristic, LearningStep
 
-from .heuristic import RobotHeuristic
-from .session import EpisodeRecord, StepRecord
-from .state import StateSpace
+from ..core.heuristic import RobotHeuristic
+from ..core.session import EpisodeRecord, StepRecord
+from ..core.state import StateSpace
 
 __all__ = ["episode_msg", "grid_msg", "heuristic_from_msg", "heuristic_msg", "pose_from_msg", "stamp_from_ns",
            "stamp_to_ns", "step_msg"]

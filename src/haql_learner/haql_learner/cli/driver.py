@@ -29,53 +29,17 @@ from pathlib import Path
 import numpy as np
 from haql_core.cli_errors import cli_main, die_with_parent
 
-from .environment import IdealizedRobot
-from .learner import LearnerConfig
-from .resume import session_done
-from .results import write_session
-from .session import run_session
+from ..core.learner import LearnerConfig
+from ..core.resume import session_done
+from ..core.results import write_session
+from ..core.session import run_session, session_seeds
+from ..core.simulated import make_environment, particle_bounds
 
-__all__ = ["main", "particle_bounds", "run_one_session", "session_seeds"]
+__all__ = ["main", "run_one_session"]
 
 
 class UsageError(Exception):
     """A user mistake; printed as one line, exit code 2."""
-
-
-def session_seeds(seed: int, session: int) -> tuple[np.random.SeedSequence, int, int]:
-    """(learner seed sequence, simulator seed, MCL seed) of one session."""
-    learner, sim, mcl = np.random.SeedSequence(seed, spawn_key=(session,)).spawn(3)
-    return learner, int(sim.generate_state(1)[0] & 0x7FFFFFFF), int(mcl.generate_state(1)[0] & 0x7FFFFFFF)
-
-
-def particle_bounds(particles: int) -> dict:
-    """MCL particle bounds of a ``--particles N`` option: at most N, at least min(N, MclConfig's 500)."""
-    from haql_localization.core import MclConfig
-
-    return {"max_particles": int(particles), "min_particles": min(int(particles), MclConfig.min_particles)}
-
-
-def make_environment(kind: str, sim_seed: int, mcl_seed: int, particles: int = 10000, map_yaml: str = "",
-                     walls=(), sim: dict | None = None):
-    """The robot environment of a session.
-
-    ``sim``: simulator + MCL; ``sim-truth``: simulator with the true pose as estimate; ``ideal``: the
-    idealized empty box of :class:`IdealizedRobot` (perfect localization, no simulator); ``ideal-arena``: the
-    same model with the wall rectangles of haql_sim's default arena. ``sim``: SimConfig fields for the simulator.
-    """
-    if kind == "ideal":
-        return IdealizedRobot(np.random.default_rng(sim_seed), walls=walls)
-    if kind == "ideal-arena":
-        from haql_sim.arena import default_arena_walls
-
-        return IdealizedRobot(np.random.default_rng(sim_seed), walls=default_arena_walls())
-    if kind in ("sim", "sim-truth"):
-        from .simulated import SimulatedRobot, SimulatedRobotConfig
-
-        return SimulatedRobot(SimulatedRobotConfig(sim_seed=sim_seed, mcl_seed=mcl_seed, particles=particles,
-                                                   map_yaml=map_yaml, sim_overrides=tuple((sim or {}).items()),
-                                                   localization="truth" if kind == "sim-truth" else "mcl"))
-    raise UsageError(f"unknown environment {kind!r} (expected sim, sim-truth, ideal or ideal-arena)")
 
 
 def run_one_session(task: dict) -> dict:
@@ -241,7 +205,7 @@ def _lookup(d: dict, key: str):
 
 
 def _expected_meta(task: dict) -> dict:
-    """The session meta a stored session of ``task`` must carry (see :func:`haql_learner.resume.check_session`)."""
+    """The session meta a stored session of ``task`` must carry (see :func:`haql_learner.core.resume.check_session`)."""
     cfg = LearnerConfig.from_dict({**task["learner"], "algorithm": task["algorithm"]})
     return {"seed": task["seed"], "env": task["env"], "particles": task.get("particles"), "sim": task.get("sim", {}),
             "learner": asdict(cfg)}

@@ -1,6 +1,6 @@
 """ROS 2 node ``learner`` (``ros2 run haql_learner learner``): the episodes of Q-learning / HAQL over the graph.
 
-A thin wrapper: :func:`haql_learner.session.run_session` (the same loop as the in-process driver) runs
+A thin wrapper: :func:`haql_learner.core.session.run_session` (the same loop as the in-process driver) runs
 against :class:`GraphEnvironment`, which implements reset/step with the simulator's services and waits for
 the ``mcl_pose`` whose stamp equals the stamp the simulator answered (never an older one); the ground truth
 (recorded, never used for learning) comes with the simulator's answer. For HAQL it calls ``build_heuristic``
@@ -31,10 +31,10 @@ from haql_msgs.msg import EpisodeSummary, LearningStep
 from haql_msgs.srv import BuildHeuristic, ExecuteAction, ResetRobot
 
 from . import conversions as conv
-from .environment import Observation
-from .learner import LearnerConfig, learner_parameters
-from .session import run_session
-from .state import geometry_from_values, geometry_parameters
+from ..core.environment import Observation
+from ..core.learner import LearnerConfig, learner_parameters
+from ..core.session import run_session
+from ..core.state import geometry_from_values, geometry_parameters
 
 __all__ = ["GraphEnvironment", "LearnerNode", "main"]
 
@@ -194,7 +194,7 @@ class LearnerNode(Node):
 
     def run(self) -> dict:
         """Run the session; returns a summary."""
-        from .driver import session_seeds
+        from ..core.session import session_seeds
 
         self.env.wait_ready()
         n_subs = int(self.p["wait_for_subscribers"])
