@@ -11,6 +11,7 @@
   <exec_depend>haql_sim</exec_depend>
   <exec_depend>haql_localization</exec_depend>
   <exec_depend>haql_msgs</exec_depend>
+  <exec_depend>haql_ros</exec_depend>
   <exec_depend>rclpy</exec_depend>
   <exec_depend>std_msgs</exec_depend>
   <exec_depend>nav_msgs</exec_depend>

@@ -9,6 +9,8 @@
 
   <exec_depend>haql_core</exec_depend>
   <exec_depend>haql_msgs</exec_depend>
+  <exec_depend>haql_ros</exec_depend>
+  <exec_depend>haql_sim</exec_depend>  <!-- haql-mcl-bench drives the simulator core -->
   <exec_depend>rclpy</exec_depend>
   <exec_depend>std_msgs</exec_depend>
   <exec_depend>nav_msgs</exec_depend>

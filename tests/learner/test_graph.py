@@ -177,15 +177,15 @@ def test_learner_node_resumes_from_its_checkpoint(ros, tmp_path):
     assert "done, steps per episode" in second.log()
 
 
-def test_heuristic_node_restores_the_structure_records_of_a_checkpoint(ros, tmp_path):
+def test_heuristic_node_builds_from_the_records_of_the_request_and_answers_queries(ros, tmp_path):
     from haql_ros.service import call_service
 
     from haql_learner.nodes import conversions as conv
     from haql_learner.core.environment import IdealizedRobot
-    from haql_learner.core.heuristic import build_robot_heuristic
+    from haql_learner.core.heuristic import NO_ACTION, build_robot_heuristic
     from haql_learner.core.learner import TabularLearner
     from haql_learner.core.structure import StructureFromExploration
-    from haql_msgs.srv import BuildHeuristic
+    from haql_msgs.srv import BuildHeuristic, QueryHeuristic
 
     space, goal = geometry_from_values(GEOMETRY)
     ck = tmp_path / "haql.npz"
@@ -195,27 +195,33 @@ def test_heuristic_node_restores_the_structure_records_of_a_checkpoint(ros, tmp_
     _, _, arrays = TabularLearner.load(ck)
     st = StructureFromExploration(space)
     st.visits, st.moves, st.failures = arrays["visits"], arrays["moves"], arrays["failures"]
-    expected = build_robot_heuristic(st, goal, 1.0, 1)
+    expected = build_robot_heuristic(st, goal, 1.0, 1, connectivity=4, tie_break="order")  # not the defaults
     assert expected.defined_cells > len(expected.goal_cells)       # a non-trivial heuristic to compare
     geo = [a for k, v in GEOMETRY.items() for a in ("-p", f"{k}:={v}")]
-    node = ros.run("haql_learner", "heuristic", "--ros-args", "-p", f"checkpoint:={ck}", "-p", "resume:=true", *geo)
+    node = ros.run("haql_learner", "heuristic", "--ros-args", *geo)
     build = ros.wait_for_service(BuildHeuristic, "build_heuristic", timeout=60.0, watch=[node])
-    early = call_service(build, BuildHeuristic.Request(visit_threshold=1.0, expected_steps=3), ros.executor, 20.0)
-    assert not early.success and early.recorded_steps == 0 and "0 of 3" in early.message  # nothing built yet
-    res = call_service(build, BuildHeuristic.Request(visit_threshold=1.0), ros.executor, 20.0)
+    records = {k: arrays[k].ravel().tolist() for k in ("visits", "moves", "failures")}
+    short = call_service(build, BuildHeuristic.Request(visit_threshold=1.0, **{**records, "moves": [1, 2]}),
+                         ros.executor, 20.0)
+    assert not short.success and "moves has 2 values" in short.message  # mis-sized records build nothing
+    res = call_service(build, BuildHeuristic.Request(visit_threshold=1.0, connectivity=4, tie_break="order",
+                                                     stamp=conv.stamp_from_ns(123), **records), ros.executor, 20.0)
     assert res.success, res.message
     got = conv.heuristic_from_msg(res.heuristic, space)
     np.testing.assert_array_equal(got.policy, expected.policy)
     np.testing.assert_array_equal(got.sketch, expected.sketch)
+    assert conv.stamp_to_ns(res.heuristic.header.stamp) == 123
+    query = ros.wait_for_service(QueryHeuristic, "query_heuristic", timeout=60.0, watch=[node])
+    defined = [s for s in range(space.n_states) if expected.action(s) != NO_ACTION]
+    for s in (defined[0], defined[len(defined) // 2], defined[-1]):
+        q = call_service(query, QueryHeuristic.Request(state=s), ros.executor, 20.0)
+        assert q.defined and q.action == expected.action(s)
+    undefined = next(s for s in range(space.n_states) if expected.action(s) == NO_ACTION)
+    assert not call_service(query, QueryHeuristic.Request(state=undefined), ros.executor, 20.0).defined
 
-    (tmp_path / "bad.npz").write_bytes(b"not a checkpoint")
-    bad = ros.run("haql_learner", "heuristic", "--ros-args", "-p", f"checkpoint:={tmp_path / 'bad.npz'}",
-                  "-p", "resume:=true", *geo, name="bad_heuristic")
-    assert bad.wait(60.0) == 2
-    assert "bad.npz" in bad.log() and "Traceback" not in bad.log()
-    neg = ros.run("haql_learner", "heuristic", "--ros-args", "-p", "batch_period:=-1.0", name="neg_heuristic")
+    neg = ros.run("haql_learner", "heuristic", "--ros-args", "-p", "eta:=-1.0", name="neg_heuristic")
     assert neg.wait(60.0) == 2
-    assert "parameter batch_period: -1.0 outside [0, 1]" in neg.log() and "Traceback" not in neg.log()
+    assert "parameter eta: -1.0 outside [0," in neg.log() and "Traceback" not in neg.log()
 
 
 def test_robot_bench_reports_both_rates_for_the_same_run(tmp_path, capsys):

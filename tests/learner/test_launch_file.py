@@ -26,7 +26,7 @@ class _Recorded:
 
 def _stub_launch(monkeypatch):
     names = {"launch": ["LaunchDescription"],
-             "launch.actions": ["DeclareLaunchArgument", "EmitEvent", "RegisterEventHandler"],
+             "launch.actions": ["DeclareLaunchArgument", "EmitEvent", "OpaqueFunction", "RegisterEventHandler"],
              "launch.event_handlers": ["OnProcessExit"], "launch.events": ["Shutdown"],
              "launch.substitutions": ["LaunchConfiguration"], "launch_ros": [], "launch_ros.actions": ["Node"]}
     for mod, classes in names.items():
@@ -60,17 +60,26 @@ def _declared(package: str, executable: str) -> set[str]:
     raise AssertionError(f"unexpected node {package}/{executable}")
 
 
-def test_launch_file_starts_resolvable_nodes_with_declared_parameters(monkeypatch):
-    from haql_ros.run import resolve_executable
-
+def _launch(monkeypatch, **overrides):
+    """(launch argument names, entities of the session) of the launch file with ``overrides`` given."""
     _stub_launch(monkeypatch)
     spec = importlib.util.spec_from_file_location("robot_experiment_launch", LAUNCH_FILE)
     mod = importlib.util.module_from_spec(spec)
     spec.loader.exec_module(mod)
     desc = mod.generate_launch_description()
-    entities = desc.args[0]
+    declared = [e for e in desc.args[0] if type(e).__name__ == "DeclareLaunchArgument"]
+    values = {e.args[0]: e.kwargs["default_value"] for e in declared}
+    assert set(overrides) <= set(values), "a launch argument the test sets is not declared"
+    context = types.SimpleNamespace(launch_configurations={**values, **{k: str(v) for k, v in overrides.items()}})
+    opaque = next(e for e in desc.args[0] if type(e).__name__ == "OpaqueFunction")
+    return set(values), opaque.kwargs["function"](context)
+
+
+def test_launch_file_starts_resolvable_nodes_with_declared_parameters(monkeypatch):
+    from haql_ros.run import resolve_executable
+
+    args, entities = _launch(monkeypatch)
     nodes = [e for e in entities if type(e).__name__ == "Node"]
-    args = {e.args[0] for e in entities if type(e).__name__ == "DeclareLaunchArgument"}
     started = {(n.kwargs["package"], n.kwargs["executable"]) for n in nodes}
     assert started == {("haql_sim", "simulator"), ("haql_localization", "mcl"), ("haql_learner", "heuristic"),
                        ("haql_learner", "learner"), ("haql_ros", "recorder")}
@@ -80,10 +89,21 @@ def test_launch_file_starts_resolvable_nodes_with_declared_parameters(monkeypatc
         params = {k: v for d in n.kwargs.get("parameters", []) for k, v in d.items()}
         unknown = set(params) - _declared(pkg, exe)
         assert not unknown, f"{pkg}/{exe}: parameters not declared by the node: {unknown}"
-        for v in params.values():  # every substitution names a declared launch argument
-            if type(v).__name__ == "LaunchConfiguration":
-                assert v.args[0] in args
     handler = next(e for e in entities if type(e).__name__ == "RegisterEventHandler").args[0]
     learner = next(n for n in nodes if n.kwargs["executable"] == "learner")
     assert handler.kwargs["target_action"] is learner
     assert type(handler.kwargs["on_exit"][0].kwargs["event"]).__name__ == "Shutdown"
+
+
+def test_launch_file_passes_the_seeds_and_particles_haql_launch_passes(monkeypatch):
+    from haql_learner.cli.launcher import session_parameters
+    from haql_learner.core.session import session_seeds
+
+    _, entities = _launch(monkeypatch, seed=7, session=3, particles=300, algorithm="q")
+    params = {n.kwargs["executable"]: n.kwargs["parameters"][0] for n in entities if type(n).__name__ == "Node"}
+    _, sim_seed, mcl_seed = session_seeds(7, 3)
+    assert params["simulator"]["seed"] == sim_seed and params["mcl"]["seed"] == mcl_seed
+    assert params["mcl"]["max_particles"] == 300 and params["mcl"]["min_particles"] == 300  # valid below 500
+    assert (params["learner"]["seed"], params["learner"]["session"], params["learner"]["algorithm"]) == (7, 3, "q")
+    same = session_parameters("q", 3, 7, {"episodes": 10, "max_steps": 0, "eta": 5.0}, 300, 30.0)
+    assert {k: params[k] for k in same} == same  # exactly haql-launch's parameters for this session

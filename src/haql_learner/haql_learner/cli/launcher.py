@@ -31,7 +31,7 @@ from haql_core.cli_errors import cli_main, die_with_parent
 from ..core.session import session_seeds
 from ..core.simulated import particle_bounds
 
-__all__ = ["GraphRun", "main"]
+__all__ = ["GraphRun", "main", "session_parameters"]
 
 CLOUD_EVERY = 20
 """The mcl node publishes ``particle_cloud`` every this many updates in launched runs (node default 5): at 150-200
@@ -107,6 +107,25 @@ class _Proc:
         return " | ".join(lines[-n:])
 
 
+def session_parameters(algorithm: str, session: int, seed: int, learner: dict, particles: int, timeout: float,
+                       map_yaml: str = "", geometry: dict | None = None, sim: dict | None = None) -> dict[str, dict]:
+    """ROS parameters of the simulator, mcl, heuristic and learner nodes of one session (haql-launch and the
+    ``ros2 launch`` file both use this): seeds derived from ``seed`` and ``session`` as in ``haql-robot``.
+
+    ``learner``: LearnerConfig fields; ``geometry``: state grid / goal parameters; ``sim``: extra SimConfig fields.
+    """
+    _, sim_seed, mcl_seed = session_seeds(seed, session)
+    geometry = geometry or {}
+    m = {"map_yaml": map_yaml} if map_yaml else {}
+    return {
+        "simulator": {"seed": sim_seed, **m, **(sim or {})},
+        "mcl": {"seed": mcl_seed, **particle_bounds(particles), "particle_cloud_every": CLOUD_EVERY, **m},
+        "heuristic": {"eta": float(learner.get("eta", 5.0)), "wait_for_subscribers": 1, **geometry},
+        "learner": {**learner, **geometry, "algorithm": algorithm, "seed": seed, "session": session,
+                    "timeout": timeout, "wait_for_subscribers": 1},
+    }
+
+
 class GraphRun:
     """One launched run: domain, log directory, recorder, and per-session node groups."""
 
@@ -151,19 +170,10 @@ class GraphRun:
 
         ``sim``: extra simulator parameters (SimConfig fields, e.g. ``translation_stop``).
         """
-        _, sim_seed, mcl_seed = session_seeds(seed, session)
         tag = f"_{algorithm}_{session}"
-        geometry = geometry or {}
-        m = {"map_yaml": map_yaml} if map_yaml else {}
-        group = [
-            self.start("simulator", {"seed": sim_seed, **m, **(sim or {})}, tag),
-            self.start("mcl", {"seed": mcl_seed, **particle_bounds(particles), "particle_cloud_every": CLOUD_EVERY,
-                               **m}, tag),
-            self.start("heuristic", {"eta": float(learner.get("eta", 5.0)), "wait_for_subscribers": 1, **geometry},
-                       tag),
-        ]
-        lp = {**learner, **geometry, "algorithm": algorithm, "seed": seed, "session": session, "timeout": timeout,
-              "wait_for_subscribers": 2}
+        params = session_parameters(algorithm, session, seed, learner, particles, timeout, map_yaml, geometry, sim)
+        group = [self.start(name, params[name], tag) for name in ("simulator", "mcl", "heuristic")]
+        lp = params["learner"]
         lrn = self.start("learner", lp, tag)
         group.append(lrn)
         try:

@@ -3,8 +3,8 @@
 A thin wrapper: :func:`haql_learner.core.session.run_session` (the same loop as the in-process driver) runs
 against :class:`GraphEnvironment`, which implements reset/step with the simulator's services and waits for
 the ``mcl_pose`` whose stamp equals the stamp the simulator answered (never an older one); the ground truth
-(recorded, never used for learning) comes with the simulator's answer. For HAQL it calls ``build_heuristic``
-with the number of steps it has published and asks again until the heuristic node has recorded them all.
+(recorded, never used for learning) comes with the simulator's answer. For HAQL it sends its own Structure
+from Exploration records in one ``build_heuristic`` request at the end of episode ``acceleration_episode - 1``.
 Every wait spins the node's executor with ``spin_once`` and ends the run with a one-line error after
 ``timeout`` seconds.
 
@@ -51,7 +51,7 @@ _EXTRA = {
     "use_heuristic_node": Param(True, "HAQL: ask the heuristic node (build_heuristic) instead of building "
                                 "in-process"),
     "wait_for_subscribers": Param(0, "before the first step, wait until learning_step has this many subscribers "
-                                  "(the launcher sets 2: recorder and heuristic node)", 0, 1000),
+                                  "(the launcher sets 1: the recorder)", 0, 1000),
     "timeout": Param(30.0, "seconds to wait for a service answer or a matching message before failing",
                      0.0, 86400.0, lo_open=True),
 }
@@ -163,29 +163,26 @@ class LearnerNode(Node):
         self.executor_.add_node(self)
         self.env = GraphEnvironment(self, self.executor_, self.p["pose_topic"], self.p["relocalize_service"],
                                     float(self.p["timeout"]))
-        self._published = 0
+        self._last_step_ns = 0
         self.build = ServiceCaller(self, BuildHeuristic, "build_heuristic", self.executor_, float(self.p["timeout"]))
 
     def _publish_step(self, r):
         self.pub_step.publish(conv.step_msg(r))
-        self._published += 1
+        self._last_step_ns = int(r.stamp_ns)
 
     def _heuristic_from_node(self, structure):
+        """pi^H from the heuristic node, built from this session's own records (one request, no polling)."""
+        c = self.config
+        request = BuildHeuristic.Request(visits=structure.visits.ravel().tolist(),
+                                         moves=structure.moves.ravel().tolist(),
+                                         failures=structure.failures.ravel().tolist(),
+                                         stamp=conv.stamp_from_ns(self._last_step_ns),
+                                         visit_threshold=float(c.visit_threshold),
+                                         connectivity=int(c.heuristic_connectivity),
+                                         tie_break=str(c.heuristic_tie_break))
         try:
             self.build.wait_ready()
-            # The heuristic node must have recorded every step published so far (no race with the request).
-            c = self.config
-            request = BuildHeuristic.Request(visit_threshold=float(c.visit_threshold), expected_steps=self._published,
-                                             connectivity=int(c.heuristic_connectivity),
-                                             tie_break=str(c.heuristic_tie_break))
-            deadline = time.monotonic() + float(self.p["timeout"])
             res = self.build(request)
-            while res.recorded_steps < self._published:
-                if time.monotonic() > deadline:
-                    raise FatalError(f"the heuristic node recorded {res.recorded_steps} of {self._published} steps "
-                                     f"within {self.p['timeout']:g} s")
-                self.executor_.spin_once(timeout_sec=0.02)
-                res = self.build(request)
         except (ServiceTimeout, GraphTimeout) as exc:
             raise FatalError(f"{exc} (is the heuristic node running?)") from None
         if not res.success:
