@@ -27,7 +27,7 @@ LAYERS = {  # package -> our packages it may import (haql_msgs is an interface p
     "haql_learner": {"haql_core", "haql_ros", "haql_sim", "haql_localization"},
 }
 ROS_FREE = [r"haql_core\..*", r"haql_learner\.core\..*", r"haql_sim\.(core|world|kernels|robot|arena|optimum"
-            r"|odometry|dynamic)", r"haql_localization\.(core|kernels)"]
+            r"|odometry|dynamic)", r"haql_localization\.(core|kernels)", r"haql_ros\.(domain|msgdefs|mcap_writer|run|bag_recover)"]
 
 
 def _modules() -> dict[str, Path]:

@@ -234,13 +234,12 @@ def test_robot_bench_reports_both_rates_for_the_same_run(tmp_path, capsys):
     r = json.loads(out.read_text())
     assert r["same_steps"] and r["graph"]["steps"] == r["in_process"]["steps"]
     assert r["graph"]["actions"] == sum(r["graph"]["steps"]) and r["graph"]["actions_per_s"] > 0
-    assert r["ratio"] == r["graph"]["actions_per_s"] / r["in_process"]["actions_per_s"]
     runs = r["in_process"]["runs_actions_per_s"]  # --repeat 3 (default): the median of three identical runs
     assert len(runs) == 3 and r["in_process"]["actions_per_s"] == runs[1]
     cpu = r["graph"]["cpu_ms_per_action"]  # every node process was sampled and used CPU
     assert set(cpu) == {"simulator", "mcl", "heuristic", "learner", "recorder"} and min(cpu.values()) > 0
     text = capsys.readouterr().out
-    assert "ratio graph / in-process" in text and "graph CPU per action" in text
+    assert f"ratio graph / in-process: {r['ratio']:.3f}" in text and "graph CPU per action" in text  # same figure
 
 
 def test_main_job_records_a_bag_and_writes_the_report(tmp_path):

@@ -37,7 +37,13 @@ def _stub_launch(monkeypatch):
 
 
 def _declared(package: str, executable: str) -> set[str]:
-    """Parameter names the node declares (from the registries the nodes declare them from)."""
+    """Parameter names the node declares (from the registries the nodes declare them from, + use_sim_time)."""
+    from haql_ros.params import BUILTIN
+
+    return set(BUILTIN) | _own(package, executable)
+
+
+def _own(package: str, executable: str) -> set[str]:
     from haql_learner.nodes import heuristic_node, learner_node
     from haql_learner.core.learner import LearnerConfig
     from haql_learner.core.state import GEOMETRY_PARAMETERS
@@ -107,3 +113,5 @@ def test_launch_file_passes_the_seeds_and_particles_haql_launch_passes(monkeypat
     assert (params["learner"]["seed"], params["learner"]["session"], params["learner"]["algorithm"]) == (7, 3, "q")
     same = session_parameters("q", 3, 7, {"episodes": 10, "max_steps": 0, "eta": 5.0}, 300, 30.0)
     assert {k: params[k] for k in same} == same  # exactly haql-launch's parameters for this session
+    assert all(params[k]["use_sim_time"] for k in ("mcl", "heuristic", "learner"))  # on the simulator's /clock
+    assert "use_sim_time" not in params["simulator"]  # the clock source itself

@@ -10,7 +10,7 @@ import numpy as np
 
 from .gridworld import ACTION_DELTAS, Action, GridWorld
 
-__all__ = ["draw_policy", "draw_structure", "draw_values", "draw_world"]
+__all__ = ["draw_policy", "draw_structure", "draw_world"]
 
 
 def draw_world(
@@ -128,28 +128,3 @@ def draw_structure(ax, world: GridWorld, known: np.ndarray, title: str | None = 
     if title:
         ax.set_title(title, fontsize=8)
     return ax
-
-
-def draw_values(
-    ax,
-    world: GridWorld,
-    values: np.ndarray,
-    title: str | None = None,
-    cmap: str = "viridis",
-):
-    """A per-state scalar (visit counts as in Fig. 21, values, iterations) as an image; walls masked."""
-    v = np.ma.masked_array(
-        np.asarray(values, dtype=float).reshape(world.rows, world.cols), mask=world.wall
-    )
-    im = ax.imshow(
-        v,
-        cmap=cmap,
-        extent=(-0.5, world.cols - 0.5, world.rows - 0.5, -0.5),
-        interpolation="nearest",
-    )
-    ax.set_xticks([])
-    ax.set_yticks([])
-    ax.set_aspect("equal")
-    if title:
-        ax.set_title(title, fontsize=8)
-    return im

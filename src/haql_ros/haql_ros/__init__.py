@@ -2,8 +2,9 @@
 
 Modules:
     node_main: the one ``main()`` pattern every node uses (:func:`run_node`).
+    params: ROS parameters declared from a config table (:func:`declare_config`).
     service: fast service calls (``executor.spin_once`` until the future is done).
-    qos: QoS profiles of the stack and rosbag2-compatible QoS serialization.
+    qos: QoS profiles of the stack, rosbag2-compatible QoS serialization, the Fast DDS profile file.
     graph: readiness waits (subscriptions matched, services available).
     intake: take a subscription's queued messages in one go (one wake-up per burst).
     domain: per-run ``ROS_DOMAIN_ID`` allocation with cross-process locks.
@@ -13,5 +14,6 @@ Modules:
     run: ``haql-ros2-run``, which resolves executables exactly like ``ros2 run``.
     bag_recover: rebuild a valid MCAP from a recorder file cut off by a hard kill.
 
-Only ``node_main``, ``service``, ``qos`` and ``graph`` import rclpy.
+``domain``, ``msgdefs``, ``mcap_writer``, ``run`` and ``bag_recover`` never import rclpy (tested in
+tests/test_architecture.py); the others do.
 """

@@ -99,13 +99,3 @@ def full_definition(type_name: str) -> Tuple[str, str]:
         return "ros2msg", _full_text(type_name, "msg")
     except DefinitionNotFound:
         return "ros2idl", _full_text(type_name, "idl")
-
-
-def parse_full_definition(text: str) -> Dict[str, str]:
-    """Split a ``ros2msg`` full text back into ``{type name: definition}`` (root under ``""``)."""
-    parts: List[str] = text.split("\n" + DELIMITER)
-    out = {"": parts[0]}
-    for part in parts[1:]:
-        header, _, body = part.partition("\n")
-        out[header.removeprefix("MSG: ")] = body
-    return out

@@ -44,6 +44,7 @@ from typing import Dict, List, Optional, Tuple
 
 from haql_core.cli_errors import os_error_message
 from haql_core.params import Param
+from rclpy.clock import Clock, ClockType
 from rclpy.node import Node
 
 from haql_ros.intake import take_queued
@@ -123,10 +124,13 @@ class Recorder(Node):
         self.get_logger().info(
             f"recording {'topics ' + ', '.join(self.wanted) if self.wanted else 'all topics'} to {self.writer.part} "
             f"(renamed to {self.output} when closed; after a crash: haql-bag-recover {self.writer.part})")
+        # discovery and flushes run on wall time, even with use_sim_time (the simulated clock may stand still)
+        self._steady = Clock(clock_type=ClockType.STEADY_TIME)
         try:
-            self._scan_timer = self.create_timer(float(p["discovery_period"]), self._scan)
+            self._scan_timer = self.create_timer(float(p["discovery_period"]), self._scan, clock=self._steady)
             flush_period = float(p["flush_period"])
-            self._flush_timer = self.create_timer(flush_period, self.writer.flush) if flush_period > 0 else None
+            self._flush_timer = (self.create_timer(flush_period, self.writer.flush, clock=self._steady)
+                                 if flush_period > 0 else None)
             self._scan()
         except BaseException:  # e.g. stopped during start-up: still a complete (empty) bag, never a stray .part
             self.writer.close()

@@ -113,16 +113,19 @@ def session_parameters(algorithm: str, session: int, seed: int, learner: dict, p
     ``ros2 launch`` file both use this): seeds derived from ``seed`` and ``session`` as in ``haql-robot``.
 
     ``learner``: LearnerConfig fields; ``geometry``: state grid / goal parameters; ``sim``: extra SimConfig fields.
+    The nodes that consume time run on the simulator's ``/clock`` (``use_sim_time``); the recorder, as rosbag2 by
+    default, logs DDS receive times (wall clock), which the throughput figures are measured from.
     """
     _, sim_seed, mcl_seed = session_seeds(seed, session)
     geometry = geometry or {}
     m = {"map_yaml": map_yaml} if map_yaml else {}
+    sim_time = {"use_sim_time": True}  # the simulator's /clock; it is the clock source itself
     return {
         "simulator": {"seed": sim_seed, **m, **(sim or {})},
-        "mcl": {"seed": mcl_seed, **particle_bounds(particles), "particle_cloud_every": CLOUD_EVERY, **m},
-        "heuristic": {"eta": float(learner.get("eta", 5.0)), "wait_for_subscribers": 1, **geometry},
+        "mcl": {"seed": mcl_seed, **particle_bounds(particles), "particle_cloud_every": CLOUD_EVERY, **m, **sim_time},
+        "heuristic": {"eta": float(learner.get("eta", 5.0)), "wait_for_subscribers": 1, **geometry, **sim_time},
         "learner": {**learner, **geometry, "algorithm": algorithm, "seed": seed, "session": session,
-                    "timeout": timeout, "wait_for_subscribers": 1},
+                    "timeout": timeout, "wait_for_subscribers": 1, **sim_time},
     }
 
 

@@ -32,15 +32,12 @@ class Observation:
         truth: (x, y, theta) true pose (never used for learning).
         bumped: the action was stopped by an obstacle.
         stamp_ns: simulated time of the sensor data, nanoseconds.
-        converged: the localization considers its estimate converged (always True with perfect
-            localization); informational (the goal test uses the estimate alone, as in the paper).
     """
 
     estimate: tuple[float, float, float]
     truth: tuple[float, float, float]
     bumped: bool = False
     stamp_ns: int = 0
-    converged: bool = True
 
 
 class RobotEnvironment(Protocol):

@@ -108,7 +108,6 @@ class SimulatedRobot:
             if key in names and key not in mcl_kw:
                 mcl_kw[key] = value
         self.mcl = None if self.perfect else MonteCarloLocalization(s.map, geometry, MclConfig(**mcl_kw))
-        self.last_estimate = None
 
     def _observe(self, r, reset: bool) -> Observation:
         t = r.true_pose
@@ -119,10 +118,9 @@ class SimulatedRobot:
             self.mcl.global_localization()  # forgets the last odometry: the reset's jump is not a motion
         odom, ranges = as_transmitted(r.odom_pose, r.ranges)
         est = self.mcl.update(odom, ranges, stamp_ns=int(r.time_ns))
-        self.last_estimate = est
         return Observation(estimate=(float(est.x), float(est.y), float(est.theta)),
                            truth=(float(t.x), float(t.y), float(t.theta)), bumped=bool(r.bumped),
-                           stamp_ns=int(r.time_ns), converged=bool(getattr(est, "converged", True)))
+                           stamp_ns=int(r.time_ns))
 
     def get_state(self) -> dict:
         """State to continue from at an episode boundary: the simulator's streams and clock.

@@ -21,6 +21,7 @@ from haql_ros.node_main import UsageError, main_wrapper
 from haql_ros.params import declare_config
 from haql_ros.qos import LATCHED
 from nav_msgs.msg import OccupancyGrid
+from rclpy.clock import Clock, ClockType
 from rclpy.node import Node
 
 from haql_msgs.msg import Heuristic
@@ -70,7 +71,8 @@ class HeuristicNode(Node):
         self._waited = 0
         self._timer = None
         if int(self.p["wait_for_subscribers"]) > 0:
-            self._timer = self.create_timer(0.02, self._offer_when_subscribed)
+            # steady clock: with use_sim_time the ROS clock stands still until the first action
+            self._timer = self.create_timer(0.02, self._offer_when_subscribed, clock=Clock(clock_type=ClockType.STEADY_TIME))
         else:
             self._offer()
 
