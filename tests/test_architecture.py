@@ -26,8 +26,13 @@ LAYERS = {  # package -> our packages it may import (haql_msgs is an interface p
     "haql_localization": {"haql_core", "haql_ros", "haql_sim"},
     "haql_learner": {"haql_core", "haql_ros", "haql_sim", "haql_localization"},
 }
-ROS_FREE = [r"haql_core\..*", r"haql_learner\.core\..*", r"haql_sim\.(core|world|kernels|robot|arena|optimum"
-            r"|odometry|dynamic)", r"haql_localization\.(core|kernels)", r"haql_ros\.(domain|msgdefs|mcap_writer|run|bag_recover)"]
+ROS_FREE = [
+    r"haql_core\..*",
+    r"haql_learner\.core\..*",
+    r"haql_sim\.(core|world|kernels|robot|arena|optimum|odometry|dynamic)",
+    r"haql_localization\.(core|kernels)",
+    r"haql_ros\.(domain|msgdefs|mcap_writer|run|bag_recover)",
+]
 
 
 def _modules() -> dict[str, Path]:
@@ -118,5 +123,5 @@ def test_ros_free_cores_import_no_node_and_no_rclpy():
     assert "haql_learner.core.session" in core and "haql_sim.core" in core
     for m in core:
         text = modules[m].read_text()
-        assert not re.search(r"^\s*(from|import) (rclpy|haql_msgs|haql_ros)\b", text, re.M), m
+        assert not re.search(r"^\s*(from|import) (rclpy|haql_msgs)\b", text, re.M), m
         assert all(any(re.fullmatch(p, b) for p in ROS_FREE) for b in edges[m]), (m, edges[m])

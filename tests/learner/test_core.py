@@ -271,7 +271,8 @@ def test_checkpoint_resume_continues_the_session(tmp_path):
 
 def test_cores_import_without_rclpy():
     code = ("import sys; sys.modules['rclpy'] = None\n"
-            "import haql_learner.core.session, haql_learner.core.heuristic, haql_learner.core.structure, haql_learner.core.learner\n"
+            "import haql_learner.core.session, haql_learner.core.heuristic, haql_learner.core.structure\n"
+            "import haql_learner.core.learner\n"
             "import haql_learner.core.metrics\n")
     subprocess.run([sys.executable, "-c", code], check=True)
 

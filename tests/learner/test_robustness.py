@@ -256,8 +256,9 @@ def test_reproduce_names_an_unreadable_config_and_the_settings_that_differ(tmp_p
 
 def test_kill9_of_reproduce_leaves_no_worker(tmp_path):
     out = tmp_path / "out"
-    proc = subprocess.Popen([sys.executable, "-m", "haql_learner.cli.driver", "reproduce", "--env", "ideal", "--sessions",
-                             "40", "--episodes", "30", "--workers", "2", "--no-analysis", "--out", str(out)],
+    proc = subprocess.Popen([sys.executable, "-m", "haql_learner.cli.driver", "reproduce", "--env", "ideal",
+                             "--sessions", "40", "--episodes", "30", "--workers", "2", "--no-analysis",
+                             "--out", str(out)],
                             stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True)
     workers: set[int] = set()
     try:

@@ -176,6 +176,8 @@ def run_episodes_kernel(
         a = np.int64(0)
         if sarsa:
             # --- selection at s (same block as below) ---
+            # The selection block stands three times on purpose: as one @njit helper (inlined or not) the kernel
+            # measured 2.5x slower (haql-grid bench: 17-21 M vs 42-57 M env-steps per CPU-second, same load).
             if every_step and policy[s] >= 0:
                 m = max(max(Q[s, 0], Q[s, 1]), max(Q[s, 2], Q[s, 3]))
                 p = policy[s]

@@ -1,1 +1,4 @@
-"""The commands of haql_learner: haql-robot (in-process driver), haql-launch (node graph), haql-main, haql-analyze, haql-robot-bench."""
+"""The commands of haql_learner.
+
+haql-robot (in-process driver), haql-launch (node graph), haql-main, haql-analyze, haql-robot-bench.
+"""

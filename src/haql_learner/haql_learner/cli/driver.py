@@ -33,7 +33,7 @@ from ..core.learner import LearnerConfig
 from ..core.resume import session_done
 from ..core.results import write_session
 from ..core.session import run_session, session_seeds
-from ..core.simulated import make_environment, particle_bounds
+from ..core.simulated import make_environment
 
 __all__ = ["main", "run_one_session"]
 

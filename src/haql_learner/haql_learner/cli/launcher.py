@@ -109,8 +109,10 @@ class _Proc:
 
 def session_parameters(algorithm: str, session: int, seed: int, learner: dict, particles: int, timeout: float,
                        map_yaml: str = "", geometry: dict | None = None, sim: dict | None = None) -> dict[str, dict]:
-    """ROS parameters of the simulator, mcl, heuristic and learner nodes of one session (haql-launch and the
-    ``ros2 launch`` file both use this): seeds derived from ``seed`` and ``session`` as in ``haql-robot``.
+    """ROS parameters of the simulator, mcl, heuristic and learner nodes of one session.
+
+    haql-launch and the ``ros2 launch`` file both use this: seeds derived from ``seed`` and ``session`` as in
+    ``haql-robot``.
 
     ``learner``: LearnerConfig fields; ``geometry``: state grid / goal parameters; ``sim``: extra SimConfig fields.
     The nodes that consume time run on the simulator's ``/clock`` (``use_sim_time``); the recorder, as rosbag2 by

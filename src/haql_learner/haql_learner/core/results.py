@@ -1,4 +1,4 @@
-"""Result files of robot runs: one JSON + one NPZ per session, read back into :class:`~haql_learner.core.metrics.RunData`.
+"""Result files of robot runs: one JSON + one NPZ per session, read back into :class:`~.metrics.RunData`.
 
 Layout of a results directory (STYLE.md, convention 9)::
 

@@ -1,1 +1,4 @@
-"""The ROS 2 nodes of haql_learner (``heuristic``, ``learner``) and their message conversions: thin layers over :mod:`haql_learner.core`."""
+"""The ROS 2 nodes of haql_learner (``heuristic``, ``learner``) and their message conversions.
+
+Thin layers over :mod:`haql_learner.core`.
+"""

@@ -72,7 +72,8 @@ class HeuristicNode(Node):
         self._timer = None
         if int(self.p["wait_for_subscribers"]) > 0:
             # steady clock: with use_sim_time the ROS clock stands still until the first action
-            self._timer = self.create_timer(0.02, self._offer_when_subscribed, clock=Clock(clock_type=ClockType.STEADY_TIME))
+            steady = Clock(clock_type=ClockType.STEADY_TIME)
+            self._timer = self.create_timer(0.02, self._offer_when_subscribed, clock=steady)
         else:
             self._offer()
 
