@@ -1,7 +1,6 @@
 """Node graph tests: the launcher runs simulator, localization stand-in, heuristic, learner and recorder as
 separate processes on a small map; the bag decodes with mcap's reader and matches the in-process driver."""
 
-import os
 import signal
 import subprocess
 import sys
@@ -14,6 +13,7 @@ import pytest
 pytest.importorskip("rclpy")
 pytest.importorskip("haql_msgs")
 
+from procutil import descendants, kill_child_and_finish, started
 from smallmap import GEOMETRY, write_small_map
 
 from haql_learner.core.bag import load_bag
@@ -97,21 +97,10 @@ def test_graph_run_records_bag_and_matches_in_process_driver(tmp_path):
     np.testing.assert_allclose(est_truth[:, :2], est_truth[:, 3:5])  # the stand-in localizes perfectly
 
 
-def _children(pid):
-    out = []
-    for task in Path(f"/proc/{pid}/task").iterdir():
-        try:
-            out += [int(c) for c in (task / "children").read_text().split()]
-        except OSError:
-            pass
-    return out
-
-
 def test_killed_node_stops_the_run_with_a_readable_bag(tmp_path):
     bag = tmp_path / "bags" / "kill.mcap"
     cmd, _ = _launch_cmd(tmp_path, bag, algorithms="q", cap=100000, episodes=3)
-    proc = subprocess.Popen(cmd, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
-    try:
+    with started(cmd, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True) as proc:
         logs = bag.parent / "kill_logs"
         deadline = time.monotonic() + 120
         victim = None
@@ -120,16 +109,11 @@ def test_killed_node_stops_the_run_with_a_readable_bag(tmp_path):
             lrn = logs / "learner_q_0.log"
             part = next(iter(bag.parent.glob(bag.name + ".*.part")), None)  # the recording until it closes
             if lrn.exists() and part is not None and part.stat().st_size > 20000:
-                for c in _children(proc.pid):
+                for c in descendants(proc.pid):  # the simulator is a child of the launcher
                     if "simulator" in Path(f"/proc/{c}/cmdline").read_bytes().decode(errors="replace"):
                         victim = c
         assert victim is not None, "simulator never ran"
-        os.kill(victim, signal.SIGKILL)
-        out, err = proc.communicate(timeout=90)
-    finally:
-        if proc.poll() is None:
-            proc.kill()
-            proc.wait()
+        out, err = kill_child_and_finish(proc, victim)
     assert proc.returncode == 1, out + err
     lines = [s for s in err.strip().splitlines() if s.startswith("haql-launch: error")]
     assert len(lines) == 1 and ("simulator" in lines[0] or "learner" in lines[0]), err

@@ -3,7 +3,6 @@ haql-analyze, the learner and heuristic nodes)."""
 
 import json
 import os
-import signal
 import subprocess
 import sys
 import time
@@ -16,6 +15,7 @@ pytest.importorskip("rclpy")
 pytest.importorskip("haql_msgs")
 
 from ros_harness import assert_refused, stderr_lines
+from procutil import descendants, kill_child_and_finish, kill_parent_and_list_survivors, started
 from smallmap import GEOMETRY, write_small_map
 
 pytestmark = pytest.mark.timeout(240)
@@ -59,55 +59,21 @@ def test_existing_bag_survives_a_second_launch_and_haql_main_byte_for_byte(tmp_p
 
 
 # -- finding 2: no orphans ------------------------------------------------------------------------------------
-def _descendants(pid: int) -> set[int]:
-    out, todo = set(), [pid]
-    while todo:
-        p = todo.pop()
-        for task in Path(f"/proc/{p}/task").glob("*"):
-            try:
-                kids = [int(c) for c in (task / "children").read_text().split()]
-            except OSError:
-                continue
-            for c in kids:
-                if c not in out:
-                    out.add(c)
-                    todo.append(c)
-    return out
-
-
-def _alive(pid: int) -> bool:
-    try:
-        state = Path(f"/proc/{pid}/stat").read_text().rsplit(")", 1)[1].split()[0]
-    except OSError:
-        return False
-    return state != "Z"
-
-
 def test_kill9_of_the_launcher_leaves_no_node_and_a_readable_bag(tmp_path):
     bag = tmp_path / "bags" / "k9.mcap"
-    proc = subprocess.Popen(_launch_cmd(tmp_path, bag), stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
-    nodes: set[int] = set()
-    try:
+    with started(_launch_cmd(tmp_path, bag), stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL) as proc:
+        nodes: set[int] = set()
         deadline = time.monotonic() + 120
         while time.monotonic() < deadline:
             time.sleep(0.5)
-            nodes |= _descendants(proc.pid)
+            nodes |= descendants(proc.pid)
             parts = list(bag.parent.glob("k9.mcap.*.part")) if bag.parent.exists() else []
             if len(nodes) >= 5 and parts and parts[0].stat().st_size > 20000:
                 break
         else:
             pytest.fail("the graph never recorded")
-        nodes |= _descendants(proc.pid)
-        os.kill(proc.pid, signal.SIGKILL)
-        proc.wait(timeout=10)
-        deadline = time.monotonic() + 15
-        while time.monotonic() < deadline and any(_alive(p) for p in nodes):
-            time.sleep(0.2)
-        left = [p for p in nodes if _alive(p)]
-    finally:
-        for p in nodes:
-            if _alive(p):
-                os.kill(p, signal.SIGKILL)
+        nodes |= descendants(proc.pid)
+        left = kill_parent_and_list_survivors(proc, nodes, wait=15)
     assert not left, f"{len(left)} of {len(nodes)} node processes outlived the launcher"
     from mcap.reader import make_reader
 
@@ -119,8 +85,7 @@ def test_kill9_of_the_launcher_leaves_no_node_and_a_readable_bag(tmp_path):
 
 def test_launcher_reports_a_killed_recorder_as_a_failure_with_the_recovery_command(tmp_path):
     bag = tmp_path / "bags" / "rec.mcap"
-    proc = subprocess.Popen(_launch_cmd(tmp_path, bag), stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
-    try:
+    with started(_launch_cmd(tmp_path, bag), stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True) as proc:
         deadline, victim = time.monotonic() + 120, None
         while time.monotonic() < deadline and victim is None:
             time.sleep(0.5)
@@ -128,12 +93,7 @@ def test_launcher_reports_a_killed_recorder_as_a_failure_with_the_recovery_comma
             if parts and parts[0].stat().st_size > 20000:
                 victim = int(parts[0].name.split(".")[-2])  # the recorder's pid is in its temporary name
         assert victim is not None, "the recorder never recorded"
-        os.kill(victim, signal.SIGKILL)
-        out, err = proc.communicate(timeout=90)
-    finally:
-        if proc.poll() is None:
-            proc.kill()
-            proc.wait()
+        out, err = kill_child_and_finish(proc, victim)
     assert proc.returncode == 1, out + err
     part = bag.parent / f"rec.mcap.{victim}.part"
     assert f"haql-bag-recover {part}" in err and not bag.exists(), err
@@ -256,27 +216,16 @@ def test_reproduce_names_an_unreadable_config_and_the_settings_that_differ(tmp_p
 
 def test_kill9_of_reproduce_leaves_no_worker(tmp_path):
     out = tmp_path / "out"
-    proc = subprocess.Popen([sys.executable, "-m", "haql_learner.cli.driver", "reproduce", "--env", "ideal",
-                             "--sessions", "40", "--episodes", "30", "--workers", "2", "--no-analysis",
-                             "--out", str(out)],
-                            stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True)
-    workers: set[int] = set()
-    try:
+    with started([sys.executable, "-m", "haql_learner.cli.driver", "reproduce", "--env", "ideal",
+                  "--sessions", "40", "--episodes", "30", "--workers", "2", "--no-analysis",
+                  "--out", str(out)],
+                 stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True) as proc:
         deadline = time.monotonic() + 60
         while time.monotonic() < deadline and not list((out / "sessions").glob("*.json")):
             time.sleep(0.2)
-        workers = _descendants(proc.pid)
+        workers = descendants(proc.pid)
         assert workers, "no worker started"
-        os.kill(proc.pid, signal.SIGKILL)
-        proc.wait(timeout=10)
-        deadline = time.monotonic() + 10
-        while time.monotonic() < deadline and any(_alive(p) for p in workers):
-            time.sleep(0.2)
-        left = [p for p in workers if _alive(p)]
-    finally:
-        for p in workers:
-            if _alive(p):
-                os.kill(p, signal.SIGKILL)
+        left = kill_parent_and_list_survivors(proc, workers, wait=10)
     assert not left
     assert "Traceback" not in proc.stderr.read()
 
