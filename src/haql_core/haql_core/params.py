@@ -1,25 +1,29 @@
 """One validation path for every parameter of every node and CLI (ROS-free).
 
-A parameter is a :class:`Param` (default, description, range, choices, read-only). :func:`check_values`
+A parameter is a :class:`Param` (default, description, range, choices, read-only); a config dataclass describes
+each field with :func:`config_field`, which puts its ``Param`` in the field's metadata, and
+:func:`params_from_dataclass` reads them back as a ``{name: Param}`` table. :func:`check_values`
 checks a ``{name: value}`` mapping against a ``{name: Param}`` table: unknown (misspelt) names, types (an int
 where the field is a float is coerced, so ``alpha:=1`` works; bools and strings are never numbers),
 finiteness (NaN and inf are refused), ranges and choices. Cross-field rules stay in each config class's
 constructor; :func:`build_config` runs both and turns any refusal into one :class:`ParamError` line.
 
-Used by :func:`haql_ros.params.declare_config` (the nodes), ``haql-launch --param`` and the in-process
-CLIs, so every entry point refuses the same bad value with the same message before any work starts.
+Used by :func:`haql_ros.params.declare_config` (the nodes), ``haql-launch --set`` and the in-process
+CLIs (:func:`add_config_arguments`), so every entry point refuses the same bad value with the same message
+before any work starts.
 """
 
 from __future__ import annotations
 
 import dataclasses
+import functools
 import math
 import numbers
 from dataclasses import dataclass
 from typing import Any, Callable, Iterable, Mapping
 
-__all__ = ["Param", "ParamError", "build_config", "check_fields", "check_values", "params_from_dataclass",
-           "parse_assignment"]
+__all__ = ["Param", "ParamError", "build_config", "check_fields", "check_values", "config_field", "describe",
+           "params_from_dataclass", "parse_assignment"]
 
 
 class ParamError(ValueError):
@@ -129,25 +133,34 @@ def check_values(table: Mapping[str, Param], values: Mapping[str, Any], ignore: 
     return {name: p.check(name, values[name]) if name in values else p.default for name, p in table.items()}
 
 
-def params_from_dataclass(cls, ranges: Mapping[str, tuple] | None = None) -> dict[str, Param]:
-    """A :class:`Param` table of a config dataclass.
+def config_field(default: Any, doc: str, lo: float | None = None, hi: float | None = None, *,
+                 choices: tuple | None = None, read_only: bool = True, lo_open: bool = False,
+                 hi_open: bool = False) -> Any:
+    """A dataclass field described by a :class:`Param` (in ``metadata["param"]``): the one way a config
+    dataclass documents a field (description, range, choices, read-only) for its node and its CLIs."""
+    param = Param(default, doc, lo, hi, choices, read_only, lo_open, hi_open)
+    return dataclasses.field(default=default, metadata={"param": param})
 
-    Description, range, choices and read-only come from the field's ``metadata`` (``doc``, ``range``,
-    ``choices``, ``read_only``, as :class:`haql_sim.core.SimConfig`) or from ``ranges`` (``{field: (lo, hi)}``,
-    optionally with ``"lo_open"`` / ``"hi_open"`` after the bounds); fields without either get only the type
-    and finiteness checks (the class's constructor applies its own rules in :func:`build_config`).
-    """
+
+@functools.cache
+def _dataclass_table(cls) -> dict[str, Param]:
     table = {}
     for f in dataclasses.fields(cls):
-        meta = dict(f.metadata)
-        lo, hi = meta.get("range", (None, None))
-        flags: tuple = ()
-        if ranges and f.name in ranges:
-            lo, hi, *flags = ranges[f.name]
-        default = f.default if f.default is not dataclasses.MISSING else f.default_factory()  # type: ignore[misc]
-        table[f.name] = Param(default, meta.get("doc", f"{cls.__name__}.{f.name}"), lo, hi,
-                              meta.get("choices"), meta.get("read_only", True), "lo_open" in flags, "hi_open" in flags)
+        if "param" not in f.metadata:
+            raise TypeError(f"{cls.__name__}.{f.name} is not described by haql_core.params.config_field")
+        table[f.name] = f.metadata["param"]
     return table
+
+
+def params_from_dataclass(cls) -> dict[str, Param]:
+    """The ``{name: Param}`` table of a config dataclass whose fields are :func:`config_field` s."""
+    return dict(_dataclass_table(cls))
+
+
+def describe(cls) -> dict[str, dict]:
+    """``{field: {"doc", "range", "read_only", "choices", "default", "type"}}`` of a config dataclass."""
+    return {name: {"doc": p.doc, "range": (p.lo, p.hi), "read_only": p.read_only, "choices": p.choices,
+                   "default": p.default, "type": p.kind} for name, p in params_from_dataclass(cls).items()}
 
 
 def check_fields(obj, table: Mapping[str, Param]) -> None:

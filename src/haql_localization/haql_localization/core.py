@@ -38,14 +38,12 @@ Implementation notes (where this departs from nav2_amcl / the textbook):
 
 from __future__ import annotations
 
-import dataclasses
-import functools
 import math
 from dataclasses import dataclass, fields
 
 import numpy as np
 from haql_core.occupancy_map import OccupancyMap
-from haql_core.params import ParamError, check_fields, params_from_dataclass
+from haql_core.params import ParamError, check_fields, config_field, describe, params_from_dataclass
 
 from . import kernels as K
 
@@ -63,137 +61,101 @@ class LocalizationError(ValueError):
     """Bad input to the filter (sizes, NaN/inf, empty map, pose outside the map); the filter state is unchanged."""
 
 
-MCL_RANGES = {
-    "min_particles": (1, 10**7), "max_particles": (1, 10**7), "z_hit": (0.0, 1.0), "z_short": (0.0, 1.0),
-    "z_max": (0.0, 1.0), "z_rand": (0.0, 1.0), "alpha1": (0.0, 10.0), "alpha2": (0.0, 10.0), "alpha3": (0.0, 10.0),
-    "alpha4": (0.0, 10.0), "sigma_hit": (0.0, 10.0, "lo_open"), "lambda_short": (0.0, 1000.0, "lo_open"),
-    "pf_err": (0.0, 1.0, "lo_open"), "pf_z": (0.0, 1.0, "lo_open", "hi_open"),
-    "recovery_alpha_slow": (0.0, 1.0), "recovery_alpha_fast": (0.0, 1.0), "resample_interval": (1, 10**6),
-    "range_table_headings": (1, 100_000), "cone_rays": (1, 1000), "seed": (0, 2**63 - 1),
-}
-"""Valid values of the :class:`MclConfig` fields (``haql_core.params`` ranges) beyond the rules of its constructor."""
-
-
-@functools.cache
-def _mcl_table() -> dict:
-    return params_from_dataclass(MclConfig, MCL_RANGES)
-
-
 def mcl_parameters() -> dict:
-    """The :class:`haql_core.params.Param` table of :class:`MclConfig` (docstrings as descriptions)."""
-    docs = {name: d["doc"] for name, d in MclConfig.describe().items()}
-    return {name: dataclasses.replace(p, doc=docs.get(name, p.doc)) for name, p in _mcl_table().items()}
+    """The :class:`haql_core.params.Param` table of :class:`MclConfig`."""
+    return params_from_dataclass(MclConfig)
 
 
 @dataclass(frozen=True)
 class MclConfig:
     """Parameters of :class:`MonteCarloLocalization` (nav2_amcl names where the meaning is the same)."""
 
-    min_particles: int = 500
-    """Lower bound of the KLD-sampling particle count (nav2 ``min_particles``)."""
-    max_particles: int = 10000
-    """Upper bound of the particle count and size of global localization: 10,000 as in Sec. 6.3 of the paper."""
-    alpha1: float = 0.05
-    """Rotation noise from rotation, variance per rad^2 (Probabilistic Robotics Table 5.6 alpha1; nav2 ``alpha1``)."""
-    alpha2: float = 0.02
-    """Rotation noise from translation, rad^2 per m^2 (alpha2)."""
-    alpha3: float = 0.05
-    """Translation noise from translation, variance per m^2 (alpha3)."""
-    alpha4: float = 0.02
-    """Translation noise from rotation, m^2 per rad^2 (alpha4)."""
-    sensor_model: str = "beam"
-    """``"beam"`` (hit/short/max/rand mixture over the cone range table) or ``"likelihood_field"``."""
-    z_hit: float = 0.7
-    """Mixture weight of the Gaussian hit component (z_hit)."""
-    z_short: float = 0.05
-    """Mixture weight of unexpected short readings (z_short)."""
-    z_max: float = 0.05
-    """Mixture weight of max-range ("no echo") readings (z_max)."""
-    z_rand: float = 0.2
-    """Mixture weight of uniformly random readings (z_rand)."""
-    sigma_hit: float = 0.4
-    """Standard deviation of the hit component, m (sigma_hit); also the likelihood-field Gaussian. Wider than
-    the simulator's 0.03 m range noise on purpose: the 8 beams' model errors (cone minimum, table quantization)
-    are correlated, and the product of 8 sharp likelihoods commits global localization to a wrong cluster.
-    ``haql-mcl-bench --starts 80`` (80 global starts, 150 actions each): 0.15 m never converged in 15 % of the
-    starts (21.8 % of all steps wrong), 0.4 m in 2.5 % (7.5 %), at a tracking error of 0.044 m median
-    instead of 0.024 m."""
-    lambda_short: float = 0.1
-    """Rate of the exponential short-reading component, 1/m (lambda_short)."""
-    laser_likelihood_max_dist: float = 2.0
-    """Likelihood field: distances to obstacles are clipped to this value, m (nav2 name kept)."""
-    pf_err: float = 0.05
-    """KLD-sampling bound on the KL divergence epsilon (Fox 2003; nav2 ``pf_err``)."""
-    pf_z: float = 0.99
-    """KLD-sampling standard normal quantile z_{1-delta}, used as nav2 uses ``pf_z``."""
-    kld_bin_xy: float = 0.5
-    """KLD / clustering bin size in x and y, m (nav2's kd-tree uses 0.5 m)."""
-    kld_bin_theta: float = math.radians(10.0)
-    """KLD / clustering bin size in heading, rad (nav2 uses 10 deg)."""
-    recovery_alpha_slow: float = 0.001
-    """Decay of the slow average likelihood w_slow (Table 8.3 alpha_slow); 0 disables recovery."""
-    recovery_alpha_fast: float = 0.1
-    """Decay of the fast average likelihood w_fast (Table 8.3 alpha_fast); 0 disables recovery."""
-    recovery_threshold: float = 0.2
-    """Inject random particles only when w_fast < recovery_threshold * w_slow, with probability
-    1 - w_fast / (recovery_threshold * w_slow); 1.0 is Table 8.3 exactly, lower values ignore the ordinary
-    ups and downs of the likelihood along a path and react to a real collapse (kidnapping)."""
-    resample_interval: int = 1
-    """Consider resampling every this many sensor updates (nav2 ``resample_interval``)."""
-    resample_ess_ratio: float = 0.5
-    """Resample when the effective sample size is below this fraction of the particle count."""
-    update_min_d: float = 0.0
-    """Skip the update unless the odometry moved this far since the last one, m (nav2; 0 = always update)."""
-    update_min_a: float = 0.0
-    """Skip the update unless the odometry turned this much since the last one, rad (nav2; 0 = always)."""
-    initial_cov_xx: float = 0.25
-    """Default x variance of :meth:`MonteCarloLocalization.set_initial_pose`, m^2 (nav2 ``initial_cov_xx``)."""
-    initial_cov_yy: float = 0.25
-    """Default y variance of the initial pose, m^2."""
-    initial_cov_aa: float = (math.pi / 12.0) ** 2
-    """Default heading variance of the initial pose, rad^2."""
-    range_table_headings: int = 144
-    """Heading bins of the precomputed expected-range table (144 = 2.5 deg; cone rays that fall on whole bins,
-    e.g. +-7.5 deg of the simulator's 15 deg cone with 3 rays, reuse the axis rays and make the table cheap)."""
-    cone_rays: int = 3
-    """Rays spread uniformly over the sonar cone; the expected range is their minimum (1 = beam axis only)."""
-    range_quantum: float = 0.02
-    """Quantization step of the range table, m (well below sigma_hit; fewer steps = a cheaper per-update table)."""
-    pose_table_max_mb: float = 512.0
-    """Beam model: precompute the expected ranges of all beams per robot cell x heading (about 4x faster
-    updates) when that table needs at most this many MiB; otherwise look up each beam's sensor cell."""
-    converged_weight: float = 0.9
-    """The filter counts as converged when the main cluster holds at least this weight ..."""
-    converged_radius: float = 0.3
-    """... and its position standard deviation sqrt(var_x + var_y) is at most this, m."""
-    seed: int = 0
-    """Seed of the filter's random generator (motion noise, resampling, global localization); an update given
-    its sensor stamp draws from a generator keyed by (seed, stamp), see :meth:`MonteCarloLocalization.update`."""
+    min_particles: int = config_field(500, "Lower bound of the KLD-sampling particle count (nav2 ``min_particles``).",
+                                      1, 10**7)
+    max_particles: int = config_field(10000, "Upper bound of the particle count and size of global localization: "
+                                      "10,000 as in Sec. 6.3 of the paper.", 1, 10**7)
+    alpha1: float = config_field(0.05, "Rotation noise from rotation, variance per rad^2 (Probabilistic Robotics "
+                                 "Table 5.6 alpha1; nav2 ``alpha1``).", 0.0, 10.0)
+    alpha2: float = config_field(0.02, "Rotation noise from translation, rad^2 per m^2 (alpha2).", 0.0, 10.0)
+    alpha3: float = config_field(0.05, "Translation noise from translation, variance per m^2 (alpha3).", 0.0, 10.0)
+    alpha4: float = config_field(0.02, "Translation noise from rotation, m^2 per rad^2 (alpha4).", 0.0, 10.0)
+    sensor_model: str = config_field("beam", '``"beam"`` (hit/short/max/rand mixture over the cone range table) or '
+                                     '``"likelihood_field"``.')
+    z_hit: float = config_field(0.7, "Mixture weight of the Gaussian hit component (z_hit).", 0.0, 1.0)
+    z_short: float = config_field(0.05, "Mixture weight of unexpected short readings (z_short).", 0.0, 1.0)
+    z_max: float = config_field(0.05, 'Mixture weight of max-range ("no echo") readings (z_max).', 0.0, 1.0)
+    z_rand: float = config_field(0.2, "Mixture weight of uniformly random readings (z_rand).", 0.0, 1.0)
+    sigma_hit: float = config_field(0.4, "Standard deviation of the hit component, m (sigma_hit); also the "
+                                    "likelihood-field Gaussian. Wider than the simulator's 0.03 m range noise on "
+                                    "purpose: the 8 beams' model errors (cone minimum, table quantization) are "
+                                    "correlated, and the product of 8 sharp likelihoods commits global localization "
+                                    "to a wrong cluster. ``haql-mcl-bench --starts 80`` (80 global starts, 150 "
+                                    "actions each): 0.15 m never converged in 15 % of the starts (21.8 % of all "
+                                    "steps wrong), 0.4 m in 2.5 % (7.5 %), at a tracking error of 0.044 m median "
+                                    "instead of 0.024 m.", 0.0, 10.0, lo_open=True)
+    lambda_short: float = config_field(0.1, "Rate of the exponential short-reading component, 1/m (lambda_short).",
+                                       0.0, 1000.0, lo_open=True)
+    laser_likelihood_max_dist: float = config_field(2.0, "Likelihood field: distances to obstacles are clipped to "
+                                                    "this value, m (nav2 name kept).")
+    pf_err: float = config_field(0.05, "KLD-sampling bound on the KL divergence epsilon (Fox 2003; nav2 ``pf_err``).",
+                                 0.0, 1.0, lo_open=True)
+    pf_z: float = config_field(0.99, "KLD-sampling standard normal quantile z_{1-delta}, used as nav2 uses ``pf_z``.",
+                               0.0, 1.0, lo_open=True, hi_open=True)
+    kld_bin_xy: float = config_field(0.5, "KLD / clustering bin size in x and y, m (nav2's kd-tree uses 0.5 m).")
+    kld_bin_theta: float = config_field(math.radians(10.0), "KLD / clustering bin size in heading, rad (nav2 uses 10 "
+                                        "deg).")
+    recovery_alpha_slow: float = config_field(0.001, "Decay of the slow average likelihood w_slow (Table 8.3 "
+                                              "alpha_slow); 0 disables recovery.", 0.0, 1.0)
+    recovery_alpha_fast: float = config_field(0.1, "Decay of the fast average likelihood w_fast (Table 8.3 "
+                                              "alpha_fast); 0 disables recovery.", 0.0, 1.0)
+    recovery_threshold: float = config_field(0.2, "Inject random particles only when w_fast < recovery_threshold * "
+                                             "w_slow, with probability 1 - w_fast / (recovery_threshold * w_slow); "
+                                             "1.0 is Table 8.3 exactly, lower values ignore the ordinary ups and "
+                                             "downs of the likelihood along a path and react to a real collapse "
+                                             "(kidnapping).")
+    resample_interval: int = config_field(1, "Consider resampling every this many sensor updates (nav2 "
+                                          "``resample_interval``).", 1, 10**6)
+    resample_ess_ratio: float = config_field(0.5, "Resample when the effective sample size is below this fraction of "
+                                             "the particle count.")
+    update_min_d: float = config_field(0.0, "Skip the update unless the odometry moved this far since the last one, "
+                                       "m (nav2; 0 = always update).")
+    update_min_a: float = config_field(0.0, "Skip the update unless the odometry turned this much since the last "
+                                       "one, rad (nav2; 0 = always).")
+    initial_cov_xx: float = config_field(0.25, "Default x variance of "
+                                         ":meth:`MonteCarloLocalization.set_initial_pose`, m^2 (nav2 "
+                                         "``initial_cov_xx``).")
+    initial_cov_yy: float = config_field(0.25, "Default y variance of the initial pose, m^2.")
+    initial_cov_aa: float = config_field((math.pi / 12.0) ** 2, "Default heading variance of the initial pose, rad^2.")
+    range_table_headings: int = config_field(144, "Heading bins of the precomputed expected-range table (144 = 2.5 "
+                                             "deg; cone rays that fall on whole bins, e.g. +-7.5 deg of the "
+                                             "simulator's 15 deg cone with 3 rays, reuse the axis rays and make the "
+                                             "table cheap).", 1, 100_000)
+    cone_rays: int = config_field(3, "Rays spread uniformly over the sonar cone; the expected range is their minimum "
+                                  "(1 = beam axis only).", 1, 1000)
+    range_quantum: float = config_field(0.02, "Quantization step of the range table, m (well below sigma_hit; fewer "
+                                        "steps = a cheaper per-update table).")
+    pose_table_max_mb: float = config_field(512.0, "Beam model: precompute the expected ranges of all beams per "
+                                            "robot cell x heading (about 4x faster updates) when that table needs at "
+                                            "most this many MiB; otherwise look up each beam's sensor cell.")
+    converged_weight: float = config_field(0.9, "The filter counts as converged when the main cluster holds at least "
+                                           "this weight ...")
+    converged_radius: float = config_field(0.3, "... and its position standard deviation sqrt(var_x + var_y) is at "
+                                           "most this, m.")
+    seed: int = config_field(0, "Seed of the filter's random generator (motion noise, resampling, global "
+                             "localization); an update given its sensor stamp draws from a generator keyed by (seed, "
+                             "stamp), see :meth:`MonteCarloLocalization.update`.", 0, 2**63 - 1)
 
     @classmethod
     def describe(cls) -> dict[str, dict]:
-        """Return ``{field: {"default", "type", "doc"}}``; ``doc`` is the field's docstring (read from the source)."""
-        import ast
-        import inspect
-
-        docs: dict[str, str] = {}
-        try:
-            body = ast.parse(inspect.getsource(cls)).body[0].body
-            for node, nxt in zip(body, body[1:]):
-                if (isinstance(node, ast.AnnAssign) and isinstance(nxt, ast.Expr)
-                        and isinstance(getattr(nxt, "value", None), ast.Constant)):
-                    docs[node.target.id] = " ".join(str(nxt.value.value).split())
-        except (OSError, TypeError, SyntaxError):  # pragma: no cover - source not available
-            pass
-        return {f.name: dict(default=f.default, type=type(f.default), doc=docs.get(f.name, f.name))
-                for f in fields(cls)}
+        """Return ``{field: {"doc", "range", "read_only", "choices", "default", "type"}}`` for every field."""
+        return describe(cls)
 
     def __post_init__(self):
         def bad(name, why):
             raise LocalizationError(f"MclConfig.{name}: {why} (got {getattr(self, name)!r})")
 
         try:
-            check_fields(self, _mcl_table())
+            check_fields(self, mcl_parameters())
         except ParamError as exc:
             raise LocalizationError(str(exc)) from None
 

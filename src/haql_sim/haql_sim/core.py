@@ -38,6 +38,7 @@ Implementation notes (departures from / additions to the paper):
 from __future__ import annotations
 
 import dataclasses
+import functools
 import math
 from dataclasses import dataclass, field
 from enum import IntEnum
@@ -45,6 +46,7 @@ from pathlib import Path
 
 import numpy as np
 from haql_core.occupancy_map import MapFormatError, OccupancyMap, load_map
+from haql_core.params import config_field, describe
 
 from . import kernels, odometry, robot
 from .world import World, WorldError
@@ -82,16 +84,15 @@ class Pose2D:
         return np.array([self.x, self.y, self.theta], dtype=np.float64)
 
 
-def _f(default, doc: str, lo=None, hi=None, read_only: bool = False, choices=None):
-    return field(default=default, metadata={"doc": doc, "range": (lo, hi), "read_only": read_only, "choices": choices})
+_f = functools.partial(config_field, read_only=False)  # simulator fields may change at run time unless marked
 
 
 @dataclass(frozen=True)
 class SimConfig:
     """Simulator configuration; defaults are the paper's values where it gives them (Sec. 6.3).
 
-    Each field's description and valid range are in its ``metadata`` (``SimConfig.describe()``); the ROS
-    parameters of the simulator node have the same names.
+    Each field is a :func:`haql_core.params.config_field` (description, range, read-only; ``SimConfig.describe()``);
+    the ROS parameters of the simulator node have the same names.
     """
 
     map_yaml: str = _f("", "map_server yaml of the arena; empty = the shipped default arena", read_only=True)
@@ -142,10 +143,7 @@ class SimConfig:
     @classmethod
     def describe(cls) -> dict[str, dict]:
         """Return ``{field: {"doc", "range", "read_only", "choices", "default", "type"}}`` for every field."""
-        out = {}
-        for f in dataclasses.fields(cls):
-            out[f.name] = dict(f.metadata, default=f.default, type=type(f.default))
-        return out
+        return describe(cls)
 
     def validate(self) -> None:
         """Raise :class:`SimError` naming the first field outside its range or choices."""

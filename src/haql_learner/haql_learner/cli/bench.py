@@ -159,7 +159,7 @@ def main(argv=None) -> int:
     from .launcher import main as launch
     from ..core.state import GEOMETRY_PARAMETERS
 
-    geometry = {k: v for k, (v, _) in GEOMETRY_PARAMETERS.items()}
+    geometry = {k: p.default for k, p in GEOMETRY_PARAMETERS.items()}
     map_yaml, extra = "", []
     if a.arena == "demo":
         map_yaml = str(DEMO_MAP)

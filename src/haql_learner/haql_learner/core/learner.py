@@ -21,55 +21,46 @@ import numpy as np
 from haql_core.agents import q_learning_update  # Eq. (4)
 from haql_core.heuristic import hal_select_action  # Eq. (8)/(10)
 from haql_core.heuristic import heuristic_values  # Eq. (11)/(12)
-from haql_core.params import build_config, check_fields, params_from_dataclass
+from haql_core.params import build_config, check_fields, config_field, params_from_dataclass
 
 __all__ = ["LearnerConfig", "TabularLearner", "heuristic_values", "q_update", "select_action"]
 
 
 @dataclass(frozen=True)
 class LearnerConfig:
-    """Learning parameters; defaults are Bianchi et al. (2008), Sec. 6.3 unless noted.
+    """Learning parameters; defaults are Bianchi et al. (2008), Sec. 6.3 unless noted (one
+    :func:`haql_core.params.config_field` per field: the learner node's parameters and haql-robot's flags)."""
 
-    Attributes:
-        algorithm: "q" (Q-learning) or "haql".
-        episodes: episodes per session (10 in the paper).
-        acceleration_episode: first episode that uses the heuristic (5: "from the 5th episode onwards");
-            the heuristic is built at the end of the episode before it.
-        alpha: learning rate α (0.1).
-        gamma: discount factor γ (0.99).
-        epsilon: exploration rate, 1 - p in Eq. (10) (0.1, "exploration rate of 10%").
-        eta: heuristic margin η of Eq. (11)/(12). Not given for Sec. 6.3 (the grid experiments use 1);
-            5 here because one update moves Q by about α·|r| = 1 (issue 7, README: η = 1 is used up after
-            one visit, η >= 20 immobilises the robot against walls).
-        goal_reward: reinforcement for reaching the goal region (+1000).
-        step_reward: reinforcement for every other action (-10).
-        max_steps: step cap per episode (not in the paper; 0 = no cap).
-        visit_threshold: minimum visits per cell for the map sketch of Structure from Exploration (Fig 21;
-            the paper does not give its threshold).
-        min_moves: minimum observed moves between two sketch cells for the heuristic to cross that border.
-        heuristic_connectivity: neighbourhood of Heuristic Backpropagation over the cells: 4 (the paper's side
-            moves) or 8 (plus diagonals where both side cells are passable, cost sqrt(2); issue 12).
-        heuristic_tie_break: between equally short routes, "order" (fixed direction order, the paper keeps one
-            of the equally good actions) or "wall" (the neighbour with the fewest bump records first).
-    """
-
-    algorithm: str = "haql"
-    episodes: int = 10
-    acceleration_episode: int = 5
-    alpha: float = 0.1
-    gamma: float = 0.99
-    epsilon: float = 0.1
-    eta: float = 5.0
-    goal_reward: float = 1000.0
-    step_reward: float = -10.0
-    max_steps: int = 0
-    visit_threshold: float = 2.0
-    min_moves: int = 1
-    heuristic_connectivity: int = 8
-    heuristic_tie_break: str = "wall"
+    algorithm: str = config_field("haql", "'q' (Q-learning) or 'haql'")
+    episodes: int = config_field(10, "episodes per session (10 in the paper)", 1, 10**9)
+    acceleration_episode: int = config_field(5, "first episode that uses the heuristic (5: 'from the 5th episode "
+                                             "onwards'); the heuristic is built at the end of the episode before it",
+                                             2, 10**9)
+    alpha: float = config_field(0.1, "learning rate alpha of Eq. (4) (0.1)", 0.0, 1.0, lo_open=True)
+    gamma: float = config_field(0.99, "discount factor gamma of Eq. (4) (0.99); 1 is refused: without discounting "
+                                "Q grows without bound over capped, non-terminal episodes", 0.0, 1.0, hi_open=True)
+    epsilon: float = config_field(0.1, "exploration rate, 1 - p in Eq. (10) (0.1, 'exploration rate of 10%')",
+                                  0.0, 1.0)
+    eta: float = config_field(5.0, "heuristic margin eta of Eq. (11)/(12); not given for Sec. 6.3 (the grid "
+                              "experiments use 1): 5 because one update moves Q by about alpha*|r| = 1 (README: "
+                              "eta = 1 is used up after one visit, eta >= 20 immobilises the robot against walls)",
+                              0.0, 1e6)
+    goal_reward: float = config_field(1000.0, "reinforcement for reaching the goal region (+1000)", -1e12, 1e12)
+    step_reward: float = config_field(-10.0, "reinforcement for every other action (-10)", -1e12, 1e12)
+    max_steps: int = config_field(0, "step cap per episode (not in the paper; 0 = no cap)", 0, 10**12)
+    visit_threshold: float = config_field(2.0, "minimum visits per cell for the map sketch of Structure from "
+                                          "Exploration (Fig 21; the paper does not give its threshold)", 0.0, 1e9)
+    min_moves: int = config_field(1, "minimum observed moves between two sketch cells for the heuristic to cross "
+                                  "that border", 0, 10**9)
+    heuristic_connectivity: int = config_field(8, "neighbourhood of Heuristic Backpropagation over the cells: 4 (the "
+                                               "paper's side moves) or 8 (plus diagonals where both side cells are "
+                                               "passable, cost sqrt(2))")
+    heuristic_tie_break: str = config_field("wall", "between equally short routes: 'order' (fixed direction order; "
+                                            "the paper keeps one of the equally good actions) or 'wall' (the "
+                                            "neighbour with the fewest bump records first)")
 
     def __post_init__(self):
-        check_fields(self, learner_parameters())  # types, finiteness, ranges (LEARNER_RANGES)
+        check_fields(self, learner_parameters())  # types, finiteness, ranges
         if self.algorithm not in ("q", "haql"):
             raise ValueError(f"algorithm must be 'q' or 'haql', got {self.algorithm!r}")
         if self.episodes < 1:
@@ -101,19 +92,10 @@ class LearnerConfig:
         return build_config(cls, learner_parameters(), d)
 
 
-LEARNER_RANGES = {
-    "episodes": (1, 10**9), "acceleration_episode": (2, 10**9), "alpha": (0.0, 1.0, "lo_open"),
-    "gamma": (0.0, 1.0, "hi_open"), "epsilon": (0.0, 1.0), "eta": (0.0, 1e6), "goal_reward": (-1e12, 1e12),
-    "step_reward": (-1e12, 1e12), "max_steps": (0, 10**12), "visit_threshold": (0.0, 1e9), "min_moves": (0, 10**9),
-}
-"""Valid values of the numeric :class:`LearnerConfig` fields (``haql_core.params`` ranges): the one table the
-learner node, ``haql-launch --param`` and ``haql-robot`` check against. gamma = 1 is refused: without
-discounting Q grows without bound over the capped, non-terminal episodes."""
-
-
 def learner_parameters() -> dict:
-    """The :class:`haql_core.params.Param` table of :class:`LearnerConfig` (with :data:`LEARNER_RANGES`)."""
-    return params_from_dataclass(LearnerConfig, LEARNER_RANGES)
+    """The :class:`haql_core.params.Param` table of :class:`LearnerConfig`: the one table the learner node,
+    ``haql-launch --set`` and ``haql-robot`` check against."""
+    return params_from_dataclass(LearnerConfig)
 
 
 def q_update(q: np.ndarray, s: int, a: int, r: float, s_next: int, terminal: bool, alpha: float,

@@ -24,6 +24,7 @@ import math
 from dataclasses import dataclass
 
 import numpy as np
+from haql_core.params import Param
 
 __all__ = ["GEOMETRY_PARAMETERS", "GoalRegion", "StateSpace", "StateSpaceConfig", "geometry_from_values",
            "geometry_parameters", "wrap_angle"]
@@ -171,31 +172,21 @@ class GoalRegion:
 
 
 GEOMETRY_PARAMETERS = {
-    "cells_x": (20, "StateSpaceConfig.cells_x: cells along x"),
-    "cells_y": (20, "StateSpaceConfig.cells_y: cells along y"),
-    "cell_size": (0.5, "StateSpaceConfig.cell_size: cell edge (m)"),
-    "heading_sectors": (16, "StateSpaceConfig.heading_sectors: heading sectors"),
-    "goal_x_min": (9.25, "GoalRegion.x_min (m)"),
-    "goal_x_max": (9.75, "GoalRegion.x_max (m)"),
-    "goal_y_min": (9.25, "GoalRegion.y_min (m)"),
-    "goal_y_max": (9.75, "GoalRegion.y_max (m)"),
+    "cells_x": Param(20, "StateSpaceConfig.cells_x: cells along x", 1, 10_000),
+    "cells_y": Param(20, "StateSpaceConfig.cells_y: cells along y", 1, 10_000),
+    "cell_size": Param(0.5, "StateSpaceConfig.cell_size: cell edge (m)", 0.0, 100.0, lo_open=True),
+    "heading_sectors": Param(16, "StateSpaceConfig.heading_sectors: heading sectors", 4, 1024),
+    "goal_x_min": Param(9.25, "GoalRegion.x_min (m)", -1e6, 1e6),
+    "goal_x_max": Param(9.75, "GoalRegion.x_max (m)", -1e6, 1e6),
+    "goal_y_min": Param(9.25, "GoalRegion.y_min (m)", -1e6, 1e6),
+    "goal_y_max": Param(9.75, "GoalRegion.y_max (m)", -1e6, 1e6),
 }
 """ROS parameters of the state grid and goal region shared by the learner and heuristic nodes (paper defaults)."""
 
 
-_GEOMETRY_RANGES = {"cells_x": (1, 10_000), "cells_y": (1, 10_000), "cell_size": (0.0, 100.0, "lo_open"),
-                    "heading_sectors": (4, 1024)}
-
-
 def geometry_parameters() -> dict:
-    """:data:`GEOMETRY_PARAMETERS` as a :class:`haql_core.params.Param` table (ranges; goal bounds finite)."""
-    from haql_core.params import Param
-
-    out = {}
-    for name, (default, doc) in GEOMETRY_PARAMETERS.items():
-        lo, hi, *flags = _GEOMETRY_RANGES.get(name, (-1e6, 1e6))
-        out[name] = Param(default, doc, lo, hi, lo_open="lo_open" in flags)
-    return out
+    """:data:`GEOMETRY_PARAMETERS` (a :class:`haql_core.params.Param` table; goal bounds finite), as a new dict."""
+    return dict(GEOMETRY_PARAMETERS)
 
 
 def geometry_from_values(v: dict) -> tuple[StateSpace, GoalRegion]:
