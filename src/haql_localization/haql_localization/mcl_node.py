@@ -23,10 +23,9 @@ from haql_core.occupancy_map import MapFormatError, load_map
 from haql_ros.intake import take_queued
 from haql_core.params import Param, ParamError, build_config
 from haql_ros.node_main import UsageError, main_wrapper
-from haql_ros.params import declare_config
+from haql_ros.params import ConfigNode, declare_config
 from haql_ros.qos import LATCHED, RELIABLE, SENSOR
 from nav_msgs.msg import OccupancyGrid, Odometry
-from rclpy.node import Node
 from std_srvs.srv import Empty
 
 from haql_msgs.msg import SonarArray
@@ -71,7 +70,7 @@ def check_map(occupancy_map, radius: float) -> None:
                              f"spot is {clearance.max():.2f} m from a wall")
 
 
-class MclNode(Node):
+class MclNode(ConfigNode):
     """The MCL node (see the module docstring)."""
 
     def __init__(self):

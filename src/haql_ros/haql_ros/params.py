@@ -1,8 +1,13 @@
 """``declare_config``: every node declares and validates its parameters the same way.
 
-    self.p = declare_config(self, table)          # table: {name: haql_core.params.Param}
+    class SimulatorNode(ConfigNode):
+        def __init__(self):
+            super().__init__("simulator")
+            values = declare_config(self, SimConfig)   # a config dataclass or a {name: Param} table
 
-At start-up it refuses unknown (misspelt) parameter overrides, checks every override with
+Through rclpy's public API only: a :class:`ConfigNode` lets rclpy declare every override it parsed
+(``-p``, params files; ``automatically_declare_parameters_from_overrides``), and ``declare_config`` reads them
+back, undeclares them and declares the node's own parameters. At start-up it refuses unknown (misspelt) parameter overrides, checks every override with
 :func:`haql_core.params.check_values` (types with int -> float coercion, finiteness, ranges, choices) and
 declares each parameter with its description, range and read-only flag and the checked value (so
 ``alpha:=1`` becomes 1.0 instead of an rclpy type error). Any refusal is a :class:`UsageError` (one line,
@@ -14,16 +19,29 @@ from __future__ import annotations
 
 from typing import Any, Mapping
 
-from haql_core.params import Param, ParamError, check_values
+import dataclasses
+
+from haql_core.params import Param, ParamError, check_values, params_from_dataclass
 from rcl_interfaces.msg import FloatingPointRange, IntegerRange, ParameterDescriptor, ParameterType, SetParametersResult
 from rclpy.exceptions import ParameterException
+from rclpy.node import Node
 
 from haql_ros.node_main import UsageError
 
-__all__ = ["declare_config", "descriptor"]
+__all__ = ["ConfigNode", "declare_config", "descriptor"]
 
-#: parameters every rclpy node has
-BUILTIN = ("use_sim_time",)
+#: parameters every rclpy node declares itself (rclpy's TimeSource and type description service)
+BUILTIN = ("use_sim_time", "start_type_description_service")
+
+
+class ConfigNode(Node):
+    """A node whose parameters :func:`declare_config` declares: rclpy declares the overrides it parsed first."""
+
+    def __init__(self, node_name: str, **kwargs) -> None:
+        try:
+            super().__init__(node_name, automatically_declare_parameters_from_overrides=True, **kwargs)
+        except (ParameterException, TypeError, ValueError) as exc:  # e.g. -p topics:=[] (a value without a type)
+            raise UsageError(f"parameter: {str(exc).splitlines()[0]}") from None
 
 _ARRAY_TYPES = {float: ParameterType.PARAMETER_DOUBLE_ARRAY, str: ParameterType.PARAMETER_STRING_ARRAY,
                 int: ParameterType.PARAMETER_INTEGER_ARRAY, bool: ParameterType.PARAMETER_BOOL_ARRAY}
@@ -45,23 +63,31 @@ def descriptor(name: str, p: Param) -> ParameterDescriptor:
     return d
 
 
-def overrides(node) -> dict:
-    """``{name: value}`` of the parameter overrides given to ``node`` (``--ros-args -p``, params files)."""
-    return {name: p.value for name, p in dict(getattr(node, "_parameter_overrides", {})).items()}
+def overrides(node: ConfigNode) -> dict:
+    """``{name: value}`` of the parameter overrides given to ``node`` (``--ros-args -p``, params files), which
+    rclpy declared when it built the :class:`ConfigNode`; rclpy's own parameters are left out."""
+    return {name: p.value for name, p in node.get_parameters_by_prefix("").items() if name not in BUILTIN}
 
 
-def declare_config(node, table: Mapping[str, Param], readme: str = "") -> dict[str, Any]:
-    """Check the overrides of ``node`` against ``table``, declare every parameter; return the checked values.
+def declare_config(node: ConfigNode, config: type | Mapping[str, Param], readme: str = "") -> dict[str, Any]:
+    """Check the overrides of ``node`` against ``config`` (a :func:`haql_core.params.config_field` dataclass or
+    a ``{name: Param}`` table), declare every parameter; return the checked values.
 
     Raises:
         UsageError: an unknown parameter or a bad value (one line naming it; ``readme`` is appended as a hint).
     """
+    if not isinstance(node, ConfigNode):
+        raise TypeError("declare_config needs a haql_ros.params.ConfigNode (it reads the overrides rclpy declared)")
+    table = params_from_dataclass(config) if dataclasses.is_dataclass(config) else config
     hint = f" (see {readme})" if readme else ""
+    given = overrides(node)
     try:
-        values = check_values(table, overrides(node), ignore=BUILTIN)
+        values = check_values(table, given)
     except ParamError as exc:
         raise UsageError(f"{exc}{hint}") from None
     try:
+        for name in given:
+            node.undeclare_parameter(name)
         for name, p in table.items():
             node.declare_parameter(name, values[name], descriptor(name, p), ignore_override=True)
     except (ParameterException, TypeError, ValueError) as exc:

@@ -44,13 +44,12 @@ from typing import Dict, List, Optional, Tuple
 
 from haql_core.cli_errors import os_error_message
 from haql_core.params import Param
-from rclpy.node import Node
 
 from haql_ros.intake import take_queued
 from haql_ros.mcap_writer import DEFAULT_CHUNK_SIZE, Ros2McapWriter, TopicRecord
 from haql_ros.msgdefs import DefinitionNotFound
 from haql_ros.node_main import UsageError, run_node
-from haql_ros.params import declare_config
+from haql_ros.params import ConfigNode, declare_config
 from haql_ros.qos import adapt_request_to_offers, qos_profiles_to_yaml
 
 
@@ -91,7 +90,7 @@ def recorder_parameters() -> Dict[str, Param]:
     }
 
 
-class Recorder(Node):
+class Recorder(ConfigNode):
     """Subscribe raw to the selected topics and write every message to one MCAP file."""
 
     def __init__(self) -> None:

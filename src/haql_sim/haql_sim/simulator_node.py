@@ -11,13 +11,11 @@ from __future__ import annotations
 
 import dataclasses
 
-from haql_core.params import params_from_dataclass
 from haql_ros.node_main import UsageError, main_wrapper
-from haql_ros.params import declare_config
+from haql_ros.params import ConfigNode, declare_config
 from haql_ros.qos import LATCHED, RELIABLE
 from nav_msgs.msg import OccupancyGrid, Odometry
 from rcl_interfaces.msg import SetParametersResult
-from rclpy.node import Node
 from rosgraph_msgs.msg import Clock
 from std_srvs.srv import Trigger
 
@@ -30,13 +28,13 @@ from .core import ActionResult, SimConfig, SimError, Simulator, config_from_dict
 __all__ = ["SimulatorNode", "main"]
 
 
-class SimulatorNode(Node):
+class SimulatorNode(ConfigNode):
     """The simulator node (see the module docstring)."""
 
     def __init__(self):
         super().__init__("simulator")
         self._fields = SimConfig.describe()
-        values = declare_config(self, params_from_dataclass(SimConfig), readme="src/haql_sim/README.md")
+        values = declare_config(self, SimConfig, readme="src/haql_sim/README.md")
         try:
             self.sim = Simulator(config_from_dict(values))
         except SimError as exc:

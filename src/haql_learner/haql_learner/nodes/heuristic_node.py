@@ -34,11 +34,10 @@ from geometry_msgs.msg import PoseWithCovarianceStamped
 from haql_ros.intake import take_queued
 from haql_core.params import Param
 from haql_ros.node_main import UsageError, main_wrapper
-from haql_ros.params import declare_config
+from haql_ros.params import ConfigNode, declare_config
 from haql_ros.qos import LATCHED, LOSSLESS
 from nav_msgs.msg import OccupancyGrid
 from rclpy.duration import Duration
-from rclpy.node import Node
 
 from haql_msgs.msg import Heuristic, LearningStep
 from haql_msgs.srv import BuildHeuristic, QueryHeuristic
@@ -74,7 +73,7 @@ _PARAMS = {
 }
 
 
-class HeuristicNode(Node):
+class HeuristicNode(ConfigNode):
     """The heuristic node (see the module docstring)."""
 
     def __init__(self):

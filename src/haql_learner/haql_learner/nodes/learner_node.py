@@ -20,7 +20,7 @@ from geometry_msgs.msg import PoseWithCovarianceStamped
 from haql_ros.graph import GraphTimeout, wait_for_publishers, wait_for_subscribers
 from haql_core.params import Param, build_config
 from haql_ros.node_main import FatalError, UsageError, main_wrapper
-from haql_ros.params import declare_config
+from haql_ros.params import ConfigNode, declare_config
 from haql_ros.qos import LOSSLESS, RELIABLE
 from haql_ros.service import ServiceCaller, ServiceTimeout
 from rclpy.executors import SingleThreadedExecutor
@@ -144,7 +144,7 @@ class GraphEnvironment:
         return self._wait_stamp(conv.stamp_to_ns(res.stamp), res.true_pose, bool(res.bumped))
 
 
-class LearnerNode(Node):
+class LearnerNode(ConfigNode):
     """The learner node (see the module docstring); parameters = LearnerConfig fields + :data:`_EXTRA`."""
 
     def __init__(self):
