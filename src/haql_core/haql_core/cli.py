@@ -184,7 +184,8 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument(
         "--map",
         required=True,
-        help="ASCII map (#/./G) or maze drawing (+-|, auto-detected)",
+        help="ASCII grid map (#/./G) or maze drawing (+-|, auto-detected); not a map_server yaml "
+        "(the robot commands' --map)",
     )
     p.add_argument(
         "--map-kind",
@@ -192,7 +193,10 @@ def build_parser() -> argparse.ArgumentParser:
         default="auto",
         help="map format",
     )
-    p.add_argument("--algo", choices=("q", "haql", "sarsa", "hasarsa"), default="haql")
+    p.add_argument(
+        "--algorithm", "--algo", dest="algo", choices=("q", "haql", "sarsa", "hasarsa"), default="haql",
+        help="learner (--algo is the older spelling)",
+    )
     p.add_argument(
         "--sessions",
         type=_int_min(1),
@@ -203,10 +207,12 @@ def build_parser() -> argparse.ArgumentParser:
         "--episodes", type=_int_min(0), default=100, help="episodes per session"
     )
     p.add_argument(
+        "--acceleration-episode",
         "--accel-episode",
+        dest="accel_episode",
         type=_int_min(1),
         default=10,
-        help="first episode using the heuristic (Sec. 6.2.1: 10)",
+        help="first episode using the heuristic (Sec. 6.2.1: 10; --accel-episode is the older spelling)",
     )
     p.add_argument(
         "--seed",

@@ -22,8 +22,8 @@ import numbers
 from dataclasses import dataclass
 from typing import Any, Callable, Iterable, Mapping
 
-__all__ = ["Param", "ParamError", "build_config", "check_fields", "check_values", "config_field", "describe",
-           "params_from_dataclass", "parse_assignment"]
+__all__ = ["Param", "ParamError", "add_config_arguments", "build_config", "check_fields", "check_values",
+           "config_field", "config_values", "describe", "params_from_dataclass", "parse_assignment"]
 
 
 class ParamError(ValueError):
@@ -181,7 +181,7 @@ def build_config(cls: Callable, table: Mapping[str, Param], values: Mapping[str,
         raise ParamError(text if text.startswith("parameter") else f"parameter {text}") from None
 
 
-def parse_assignment(text: str, option: str = "--param") -> tuple[str, Any]:
+def parse_assignment(text: str, option: str = "--set") -> tuple[str, Any]:
     """``NAME=VALUE`` (or ``NAME:=VALUE``) -> ``(name, value)``, VALUE typed as ROS types ``-p`` values (YAML)."""
     import yaml
 
@@ -200,3 +200,28 @@ def parse_assignment(text: str, option: str = "--param") -> tuple[str, Any]:
         except ValueError:
             pass
     return name.strip(), value
+
+
+def _flag(name: str) -> str:
+    """The command-line flag of a parameter: ``max_steps`` -> ``--max-steps`` (one spelling in every CLI)."""
+    return "--" + name.replace("_", "-")
+
+
+def add_config_arguments(parser, config, exclude: Iterable[str] = ()) -> None:
+    """Add one ``--field-name`` flag per field of a :func:`config_field` dataclass (or ``{name: Param}`` table),
+    with the field's default and its description as help; values are checked later by :func:`build_config`
+    (one-line errors), not by argparse. Bool and list fields get no flag."""
+    table = params_from_dataclass(config) if dataclasses.is_dataclass(config) else config
+    for name, p in table.items():
+        if name in exclude or p.kind not in (int, float, str):
+            continue
+        limits = f"; {p.range_text()}" if p.range_text() else ""
+        limits += f"; one of {', '.join(map(str, p.choices))}" if p.choices else ""
+        parser.add_argument(_flag(name), dest=name, type=p.kind, default=p.default, metavar={int: "N", float: "X", str: "TEXT"}[p.kind],
+                            help=f"{p.doc} (default {p.default!r}{limits})".replace("%", "%%"))
+
+
+def config_values(args, config, exclude: Iterable[str] = ()) -> dict[str, Any]:
+    """``{field: value}`` of the flags :func:`add_config_arguments` added to ``args`` (an argparse namespace)."""
+    table = params_from_dataclass(config) if dataclasses.is_dataclass(config) else config
+    return {name: getattr(args, name) for name in table if name not in exclude and hasattr(args, name)}

@@ -74,10 +74,13 @@ def _add_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("--out", type=Path, default=Path("results"), help="results directory (default: results/)")
     p.add_argument("--seed", type=_int_at_least("--seed", 0), default=0, help="root seed (default 0)")
     p.add_argument(
+        "--max-steps",
         "--step-cap",
-        type=_int_at_least("--step-cap", 0),
+        dest="step_cap",
+        type=_int_at_least("--max-steps", 0),
         default=DEFAULT_STEP_CAP,
-        help=f"per-episode step cap, reported as truncation (default {DEFAULT_STEP_CAP:,}; 0 = none)",
+        help=f"per-episode step cap, reported as truncation (default {DEFAULT_STEP_CAP:,}; 0 = none; "
+        "--step-cap is the older spelling)",
     )
     p.add_argument("--eta", type=float, default=1.0, help="eta of Eq. (11) (paper: 1, Eq. (12))")
     p.add_argument(

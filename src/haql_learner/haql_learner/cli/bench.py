@@ -164,7 +164,7 @@ def main(argv=None) -> int:
     if a.arena == "demo":
         map_yaml = str(DEMO_MAP)
         geometry.update(DEMO_GEOMETRY)
-        extra = ["--map", map_yaml] + [x for k, v in DEMO_GEOMETRY.items() for x in ("--geometry", f"{k}={v}")]
+        extra = ["--map", map_yaml] + [x for k, v in DEMO_GEOMETRY.items() for x in ("--set", f"{k}={v}")]
     print(f"in-process: {a.algorithm}, {a.episodes} episodes, cap {a.max_steps}, seed {a.seed}, "
           f"{a.particles} particles, {a.arena} arena", flush=True)
     try:

@@ -28,6 +28,7 @@ from pathlib import Path
 
 import numpy as np
 from haql_core.cli_errors import cli_main, die_with_parent
+from haql_core.params import add_config_arguments, config_values
 
 from ..core.learner import LearnerConfig
 from ..core.resume import session_done
@@ -90,22 +91,8 @@ def _git_commit() -> str:
 
 
 def _learner_args(p: argparse.ArgumentParser) -> None:
-    d = LearnerConfig()
-    g = p.add_argument_group("learner (Bianchi et al. (2008), Sec. 6.3)")
-    g.add_argument("--episodes", type=int, default=d.episodes, help="episodes per session (10)")
-    g.add_argument("--acceleration-episode", type=int, default=d.acceleration_episode,
-                   help="first HAQL episode using the heuristic (5)")
-    g.add_argument("--alpha", type=float, default=d.alpha, help="learning rate (0.1)")
-    g.add_argument("--gamma", type=float, default=d.gamma, help="discount (0.99)")
-    g.add_argument("--epsilon", type=float, default=d.epsilon, help="exploration rate (0.1)")
-    g.add_argument("--eta", type=float, default=d.eta, help="heuristic margin of Eq. (12) (5; see README)")
-    g.add_argument("--max-steps", type=int, default=d.max_steps, help="step cap per episode, 0 = none")
-    g.add_argument("--visit-threshold", type=float, default=d.visit_threshold,
-                   help="minimum visits of a map-sketch cell (Fig 21)")
-    g.add_argument("--heuristic-connectivity", type=int, choices=(4, 8), default=d.heuristic_connectivity,
-                   help="Heuristic Backpropagation over 4 (the paper) or 8 (corner-safe diagonals) neighbours (8)")
-    g.add_argument("--heuristic-tie-break", choices=("order", "wall"), default=d.heuristic_tie_break,
-                   help="equally short routes: fixed direction order (the paper) or fewest bump records (wall)")
+    g = p.add_argument_group("learner (LearnerConfig: Bianchi et al. (2008), Sec. 6.3)")
+    add_config_arguments(g, LearnerConfig, exclude=("algorithm",))
     from haql_sim.core import SimConfig
 
     p.add_argument("--translation-stop", choices=("contact", "turnable"), default=SimConfig.translation_stop,
@@ -115,15 +102,13 @@ def _learner_args(p: argparse.ArgumentParser) -> None:
                    "ideal: perfect localization in an empty box, no simulator; ideal-arena: that model with the "
                    "default arena's walls")
     p.add_argument("--particles", type=int, default=10000, help="MCL particles (10,000)")
-    p.add_argument("--map", default="", help="map_server yaml of the arena (default: haql_sim's arena)")
+    p.add_argument("--map", default="", help="map_server yaml of the arena (default: haql_sim's arena; haql-grid's "
+                   "--map is an ASCII grid instead)")
     p.add_argument("--seed", type=int, default=0, help="root seed")
 
 
 def _learner_dict(a) -> dict:
-    d = {"episodes": a.episodes, "acceleration_episode": a.acceleration_episode, "alpha": a.alpha,
-         "gamma": a.gamma, "epsilon": a.epsilon, "eta": a.eta, "max_steps": a.max_steps,
-         "visit_threshold": a.visit_threshold, "heuristic_connectivity": a.heuristic_connectivity,
-         "heuristic_tie_break": a.heuristic_tie_break}
+    d = config_values(a, LearnerConfig, exclude=("algorithm",))
     LearnerConfig.from_dict(d)  # validate early
     return d
 
@@ -188,7 +173,8 @@ def _check_settings(cfg_path: Path, config: dict) -> None:
         raise UsageError(f"{cfg_path}: unreadable ({type(exc).__name__}: {str(exc)[:80]}); delete it (the sessions "
                          "are checked on their own) or use another --out") from None
     diff = [k for k in ("seed", "env", "particles", "map") if old.get(k) != config[k]]
-    old_learner = old.get("learner") or {}
+    defaults = asdict(LearnerConfig())  # a field missing from an older config.json had its default
+    old_learner = {**{k: defaults[k] for k in config["learner"]}, **(old.get("learner") or {})}
     diff += [f"learner.{k}" for k in sorted(set(old_learner) | set(config["learner"]))
              if old_learner.get(k) != config["learner"].get(k)]
     old_sim = old.get("sim") or {}

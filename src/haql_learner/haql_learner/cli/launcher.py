@@ -27,7 +27,9 @@ import time
 from pathlib import Path
 
 from haql_core.cli_errors import cli_main, die_with_parent
+from haql_core.params import add_config_arguments
 
+from ..core.learner import LearnerConfig
 from ..core.session import session_seeds
 from ..core.simulated import particle_bounds
 
@@ -217,27 +219,27 @@ def _parser() -> argparse.ArgumentParser:
     p.add_argument("--algorithms", default="haql,q", help="comma-separated, run in this order (haql,q)")
     p.add_argument("--sessions", type=int, default=1, help="sessions per algorithm")
     p.add_argument("--first-session", type=int, default=0, help="index of the first session")
-    p.add_argument("--episodes", type=int, default=10)
-    p.add_argument("--max-steps", type=int, default=0, help="step cap per episode (0 = none)")
-    p.add_argument("--eta", type=float, default=5.0)
     p.add_argument("--seed", type=int, default=0)
     p.add_argument("--particles", type=int, default=10000)
     p.add_argument("--bag", default="", help="output bag (default bags/<run-name>.mcap); an existing one is refused")
     p.add_argument("--overwrite", action="store_true", help="replace an existing bag")
     p.add_argument("--run-name", default="", help="run name (default robot_<UTC time>)")
     p.add_argument("--timeout", type=float, default=60.0, help="per-wait timeout of the learner (s)")
-    p.add_argument("--map", default="", help="map_server yaml of the arena (simulator and mcl)")
+    p.add_argument("--map", default="", help="map_server yaml of the arena (simulator and mcl; haql-grid's --map is "
+                   "an ASCII grid instead)")
     p.add_argument("--translation-stop", choices=("contact", "turnable"), default="contact",
                    help="simulator: AHEAD/BACK stop at contact (default, SimConfig.translation_stop) or while the "
                    "robot can still turn (turnable)")
-    p.add_argument("--geometry", action="append", default=[], metavar="NAME=VALUE",
-                   help="state grid / goal parameter for learner and heuristic (cells_x, cells_y, cell_size, "
-                   "heading_sectors, goal_x_min, goal_x_max, goal_y_min, goal_y_max), repeatable")
     p.add_argument("--executable", action="append", default=[], metavar="NODE=PKG/EXE",
                    help="use another executable for a node (simulator, mcl, heuristic, learner, recorder); "
                    "PKG/EXE as ros2 run, or a .py file")
-    p.add_argument("--param", action="append", default=[], metavar="NAME=VALUE",
-                   help="extra learner parameter (LearnerConfig field), repeatable")
+    p.add_argument("--set", "--param", "--geometry", dest="set", action="append", default=[], metavar="NAME=VALUE",
+                   help="a learner node parameter (LearnerConfig field or node parameter, see the learner README) or "
+                   "a state grid / goal parameter of learner and heuristic (cells_x, cells_y, cell_size, "
+                   "heading_sectors, goal_x_min, goal_x_max, goal_y_min, goal_y_max), repeatable; --param and "
+                   "--geometry are older spellings of --set")
+    g = p.add_argument_group("learner (LearnerConfig: Bianchi et al. (2008), Sec. 6.3)")
+    add_config_arguments(g, LearnerConfig, exclude=("algorithm",))
     return p
 
 
@@ -248,12 +250,11 @@ class _Usage(Exception):
 def _check_flags(a) -> tuple[list[str], dict, dict, dict]:
     """Validate every flag before anything starts; return (algorithms, learner, geometry, executables).
 
-    Learner values (``--episodes``, ``--eta``, ``--param``, ...) go through the learner node's own parameter
+    Learner values (``--episodes``, ``--eta``, ``--set``, ...) go through the learner node's own parameter
     table (:func:`haql_learner.nodes.learner_node.learner_node_parameters`), geometry through the state grid's.
     """
-    from haql_core.params import ParamError, build_config, check_values, parse_assignment
+    from haql_core.params import build_config, check_values, config_values, parse_assignment
 
-    from ..core.learner import LearnerConfig
     from ..nodes.learner_node import learner_node_parameters
     from ..core.state import geometry_from_values, geometry_parameters
 
@@ -263,20 +264,15 @@ def _check_flags(a) -> tuple[list[str], dict, dict, dict]:
     if a.sessions < 1 or a.first_session < 0 or a.particles < 1 or a.seed < 0:
         raise _Usage("--sessions and --particles must be >= 1, --first-session and --seed >= 0")
     try:
-        learner = {"episodes": a.episodes, "max_steps": a.max_steps, "eta": a.eta, "timeout": a.timeout}
-        for kv in a.param:
-            k, v = parse_assignment(kv, "--param")
-            learner[k] = v
+        learner = {**config_values(a, LearnerConfig, exclude=("algorithm",)), "timeout": a.timeout}
+        gtable = geometry_parameters()
+        geometry = {}
+        for kv in a.set:
+            k, v = parse_assignment(kv, "--set")
+            (geometry if k in gtable else learner)[k] = v
         table = learner_node_parameters()
         learner = {k: v for k, v in check_values(table, learner).items() if k in learner}
         build_config(LearnerConfig, table, learner)
-        gtable = geometry_parameters()
-        geometry = {}
-        for kv in a.geometry:
-            k, v = parse_assignment(kv, "--geometry")
-            if k not in gtable:
-                raise ParamError(f"--geometry {kv!r}: NAME must be one of {', '.join(gtable)}")
-            geometry[k] = v
         geometry = {k: v for k, v in check_values(gtable, geometry).items() if k in geometry}
         geometry_from_values(check_values(gtable, geometry))
     except ValueError as exc:

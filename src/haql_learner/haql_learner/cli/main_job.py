@@ -55,7 +55,7 @@ def main(argv=None) -> int:
     if a.arena == "demo":
         extra += ["--map", str(DEMO_MAP)]
         for k, v in DEMO_GEOMETRY.items():
-            extra += ["--geometry", f"{k}={v}"]
+            extra += ["--set", f"{k}={v}"]
     code = launch(["--algorithms", "haql,q", "--sessions", "1", "--episodes", str(a.episodes),
                    "--max-steps", str(a.max_steps), "--particles", str(a.particles), "--seed", str(a.seed),
                    "--bag", str(bag), "--run-name", name, *extra])
