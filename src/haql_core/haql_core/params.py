@@ -136,8 +136,11 @@ def check_values(table: Mapping[str, Param], values: Mapping[str, Any], ignore: 
 def config_field(default: Any, doc: str, lo: float | None = None, hi: float | None = None, *,
                  choices: tuple | None = None, read_only: bool = True, lo_open: bool = False,
                  hi_open: bool = False) -> Any:
-    """A dataclass field described by a :class:`Param` (in ``metadata["param"]``): the one way a config
-    dataclass documents a field (description, range, choices, read-only) for its node and its CLIs."""
+    """A dataclass field described by a :class:`Param` (in ``metadata["param"]``).
+
+    The one way a config dataclass documents a field (description, range, choices, read-only) for its node
+    and its CLIs.
+    """
     param = Param(default, doc, lo, hi, choices, read_only, lo_open, hi_open)
     return dataclasses.field(default=default, metadata={"param": param})
 
@@ -208,16 +211,19 @@ def _flag(name: str) -> str:
 
 
 def add_config_arguments(parser, config, exclude: Iterable[str] = ()) -> None:
-    """Add one ``--field-name`` flag per field of a :func:`config_field` dataclass (or ``{name: Param}`` table),
-    with the field's default and its description as help; values are checked later by :func:`build_config`
-    (one-line errors), not by argparse. Bool and list fields get no flag."""
+    """Add one ``--field-name`` flag per field of a :func:`config_field` dataclass (or ``{name: Param}`` table).
+
+    Each flag has the field's default and its description as help; values are checked later by
+    :func:`build_config` (one-line errors), not by argparse. Bool and list fields get no flag.
+    """
     table = params_from_dataclass(config) if dataclasses.is_dataclass(config) else config
     for name, p in table.items():
         if name in exclude or p.kind not in (int, float, str):
             continue
         limits = f"; {p.range_text()}" if p.range_text() else ""
         limits += f"; one of {', '.join(map(str, p.choices))}" if p.choices else ""
-        parser.add_argument(_flag(name), dest=name, type=p.kind, default=p.default, metavar={int: "N", float: "X", str: "TEXT"}[p.kind],
+        metavar = {int: "N", float: "X", str: "TEXT"}[p.kind]
+        parser.add_argument(_flag(name), dest=name, type=p.kind, default=p.default, metavar=metavar,
                             help=f"{p.doc} (default {p.default!r}{limits})".replace("%", "%%"))
 
 

@@ -7,12 +7,12 @@
 
 Through rclpy's public API only: a :class:`ConfigNode` lets rclpy declare every override it parsed
 (``-p``, params files; ``automatically_declare_parameters_from_overrides``), and ``declare_config`` reads them
-back, undeclares them and declares the node's own parameters. At start-up it refuses unknown (misspelt) parameter overrides, checks every override with
-:func:`haql_core.params.check_values` (types with int -> float coercion, finiteness, ranges, choices) and
-declares each parameter with its description, range and read-only flag and the checked value (so
-``alpha:=1`` becomes 1.0 instead of an rclpy type error). Any refusal is a :class:`UsageError` (one line,
-exit code 2 through :func:`haql_ros.node_main.run_node`). Writable parameters set at run time are checked
-with the same table by a set-parameters callback.
+back, undeclares them and declares the node's own parameters. At start-up it refuses unknown (misspelt)
+parameter overrides, checks every override with :func:`haql_core.params.check_values` (types with int -> float
+coercion, finiteness, ranges, choices) and declares each parameter with its description, range, read-only flag
+and the checked value (so ``alpha:=1`` becomes 1.0 instead of an rclpy type error). Any refusal is a
+:class:`UsageError` (one line, exit code 2 through :func:`haql_ros.node_main.run_node`). Writable parameters
+set at run time are checked with the same table by a set-parameters callback.
 """
 
 from __future__ import annotations
@@ -64,14 +64,17 @@ def descriptor(name: str, p: Param) -> ParameterDescriptor:
 
 
 def overrides(node: ConfigNode) -> dict:
-    """``{name: value}`` of the parameter overrides given to ``node`` (``--ros-args -p``, params files), which
-    rclpy declared when it built the :class:`ConfigNode`; rclpy's own parameters are left out."""
+    """``{name: value}`` of the parameter overrides given to ``node`` (``--ros-args -p``, params files).
+
+    rclpy declared them when it built the :class:`ConfigNode`; rclpy's own parameters are left out.
+    """
     return {name: p.value for name, p in node.get_parameters_by_prefix("").items() if name not in BUILTIN}
 
 
 def declare_config(node: ConfigNode, config: type | Mapping[str, Param], readme: str = "") -> dict[str, Any]:
-    """Check the overrides of ``node`` against ``config`` (a :func:`haql_core.params.config_field` dataclass or
-    a ``{name: Param}`` table), declare every parameter; return the checked values.
+    """Check the overrides of ``node`` against ``config``, declare every parameter; return the checked values.
+
+    ``config`` is a :func:`haql_core.params.config_field` dataclass or a ``{name: Param}`` table.
 
     Raises:
         UsageError: an unknown parameter or a bad value (one line naming it; ``readme`` is appended as a hint).

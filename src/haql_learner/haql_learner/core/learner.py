@@ -28,8 +28,10 @@ __all__ = ["LearnerConfig", "TabularLearner", "heuristic_values", "q_update", "s
 
 @dataclass(frozen=True)
 class LearnerConfig:
-    """Learning parameters; defaults are Bianchi et al. (2008), Sec. 6.3 unless noted (one
-    :func:`haql_core.params.config_field` per field: the learner node's parameters and haql-robot's flags)."""
+    """Learning parameters; defaults are Bianchi et al. (2008), Sec. 6.3 unless noted.
+
+    One :func:`haql_core.params.config_field` per field: the learner node's parameters and haql-robot's flags.
+    """
 
     algorithm: str = config_field("haql", "'q' (Q-learning) or 'haql'")
     episodes: int = config_field(10, "episodes per session (10 in the paper)", 1, 10**9)
@@ -93,8 +95,10 @@ class LearnerConfig:
 
 
 def learner_parameters() -> dict:
-    """The :class:`haql_core.params.Param` table of :class:`LearnerConfig`: the one table the learner node,
-    ``haql-launch --set`` and ``haql-robot`` check against."""
+    """The :class:`haql_core.params.Param` table of :class:`LearnerConfig`.
+
+    The one table the learner node, ``haql-launch --set`` and ``haql-robot`` check against.
+    """
     return params_from_dataclass(LearnerConfig)
 
 
