@@ -159,12 +159,12 @@ def main(argv=None) -> int:
     from .launcher import main as launch
     from ..core.state import GEOMETRY_PARAMETERS
 
-    geometry = {k: v for k, (v, _) in GEOMETRY_PARAMETERS.items()}
+    geometry = {k: p.default for k, p in GEOMETRY_PARAMETERS.items()}
     map_yaml, extra = "", []
     if a.arena == "demo":
         map_yaml = str(DEMO_MAP)
         geometry.update(DEMO_GEOMETRY)
-        extra = ["--map", map_yaml] + [x for k, v in DEMO_GEOMETRY.items() for x in ("--geometry", f"{k}={v}")]
+        extra = ["--map", map_yaml] + [x for k, v in DEMO_GEOMETRY.items() for x in ("--set", f"{k}={v}")]
     print(f"in-process: {a.algorithm}, {a.episodes} episodes, cap {a.max_steps}, seed {a.seed}, "
           f"{a.particles} particles, {a.arena} arena", flush=True)
     try:

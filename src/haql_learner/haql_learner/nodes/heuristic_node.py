@@ -18,11 +18,10 @@ from __future__ import annotations
 import numpy as np
 from haql_core.params import Param
 from haql_ros.node_main import UsageError, main_wrapper
-from haql_ros.params import declare_config
+from haql_ros.params import ConfigNode, declare_config
 from haql_ros.qos import LATCHED
 from nav_msgs.msg import OccupancyGrid
 from rclpy.clock import Clock, ClockType
-from rclpy.node import Node
 
 from haql_msgs.msg import Heuristic
 from haql_msgs.srv import BuildHeuristic, QueryHeuristic
@@ -53,7 +52,7 @@ _SUBSCRIBER_WAIT = 10.0
 """Seconds the node waits for ``wait_for_subscribers`` before offering its service anyway (with a warning)."""
 
 
-class HeuristicNode(Node):
+class HeuristicNode(ConfigNode):
     """The heuristic node (see the module docstring)."""
 
     def __init__(self):
