@@ -8,7 +8,6 @@ through :func:`haql_core.kernels.run_episodes_kernel`, lets the world change bet
 
 from __future__ import annotations
 
-import math
 import time
 from dataclasses import asdict, dataclass
 
@@ -17,6 +16,7 @@ import numpy as np
 from .agents import ALGORITHMS
 from .gridworld import GridWorld
 from .heuristic import HeuristicPolicy, heuristic_backpropagation, heuristic_values
+from .params import check_fields, config_field, params_from_dataclass
 from .kernels import ALGO_Q, ALGO_SARSA, epsilon_threshold, run_episodes_kernel
 from .rng import rng_state_from_seed
 from .structure import StructureRecord
@@ -35,51 +35,22 @@ __all__ = [
 class LearnerParams:
     """Learner configuration; defaults are the paper's values (Bianchi et al. (2008), Sec. 6.1-6.2)."""
 
-    alpha: float = 0.1
-    """α, learning rate of Eq. (4), in (0, 1] (α > 1 overshoots the target of every update)."""
-    gamma: float = 0.99
-    """γ, discount factor of Eq. (4), 0 <= γ < 1."""
-    epsilon: float = 0.1
-    """ε, exploration rate ("10%"); Eq. (10) with p = 1 - ε."""
-    eta: float = 1.0
-    """η, heuristic margin of Eq. (11); Eq. (12) uses η = 1."""
-    goal_reward: float = 10.0
-    """Reward on the step that enters a goal cell (+10 in Sec. 6)."""
-    step_reward: float = -1.0
-    """Reward of every other step (-1 in Sec. 6)."""
-    max_steps_per_episode: int = 0
-    """Truncate an episode after this many steps (0 = no cap); truncations are counted and reported."""
-    heuristic_update: str = "once"
-    """"once": H from Eq. (12) computed when acceleration starts and then kept (Sec. 6.2); "every_step":
-    Table II's "update H" step, Eq. (11) recomputed with the current Q at each greedy selection."""
+    alpha: float = config_field(0.1, "alpha, learning rate of Eq. (4) (alpha > 1 overshoots every update's target)",
+                                0.0, 1.0, lo_open=True)
+    gamma: float = config_field(0.99, "gamma, discount factor of Eq. (4)", 0.0, 1.0, hi_open=True)
+    epsilon: float = config_field(0.1, "epsilon, exploration rate (\"10%\"); Eq. (10) with p = 1 - epsilon", 0.0, 1.0)
+    eta: float = config_field(1.0, "eta, heuristic margin of Eq. (11); Eq. (12) uses eta = 1", 0.0)
+    goal_reward: float = config_field(10.0, "reward on the step that enters a goal cell (+10 in Sec. 6)")
+    step_reward: float = config_field(-1.0, "reward of every other step (-1 in Sec. 6)")
+    max_steps_per_episode: int = config_field(0, "truncate an episode after this many steps (0 = no cap); "
+                                              "truncations are counted and reported", 0)
+    heuristic_update: str = config_field("once", "'once': H from Eq. (12) computed when acceleration starts and "
+                                         "then kept (Sec. 6.2); 'every_step': Table II's \"update H\", Eq. (11) "
+                                         "recomputed with the current Q at each greedy selection",
+                                         choices=("once", "every_step"))
 
     def __post_init__(self):
-        checks = [
-            ("alpha", 0 < self.alpha <= 1, "must be in (0, 1]"),
-            ("gamma", 0 <= self.gamma < 1, "must be in [0, 1)"),
-            ("epsilon", 0 <= self.epsilon <= 1, "must be in [0, 1]"),
-            (
-                "eta",
-                math.isfinite(self.eta) and self.eta >= 0,
-                "must be finite and >= 0",
-            ),
-            ("goal_reward", math.isfinite(self.goal_reward), "must be finite"),
-            ("step_reward", math.isfinite(self.step_reward), "must be finite"),
-            (
-                "max_steps_per_episode",
-                self.max_steps_per_episode == int(self.max_steps_per_episode)
-                and self.max_steps_per_episode >= 0,
-                "must be an integer >= 0",
-            ),
-            (
-                "heuristic_update",
-                self.heuristic_update in ("once", "every_step"),
-                "must be 'once' or 'every_step'",
-            ),
-        ]
-        for name, ok, msg in checks:
-            if not ok:
-                raise ValueError(f"{name} {msg}, got {getattr(self, name)!r}")
+        check_fields(self, params_from_dataclass(LearnerParams))
 
     def to_dict(self) -> dict:
         """Plain dict (for JSON result files)."""
