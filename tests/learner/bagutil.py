@@ -61,3 +61,13 @@ def write_bag(path: Path, episodes, heuristic=None, starts=None, goal=(9.25, 9.7
                 w.write_message("/heuristic", h_schema, {"header": header(t), **heuristic}, log_time=t,
                                 publish_time=t)
         w.finish()
+
+
+def write_string_bag(path: Path, type_name: str = "std_msgs/msg/String", topic: str = "/chatter") -> Path:
+    """A valid MCAP with one message of ``type_name`` whose definition is ``string data`` (a foreign bag)."""
+    with open(path, "wb") as f:
+        w = Writer(f)
+        sch = w.register_msgdef(type_name, "string data\n")
+        w.write_message(topic, sch, {"data": "hi"}, log_time=1, publish_time=1)
+        w.finish()
+    return path

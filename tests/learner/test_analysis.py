@@ -5,7 +5,7 @@ import sys
 
 import numpy as np
 import pytest
-from bagutil import write_bag
+from bagutil import write_bag, write_string_bag
 from haql_learner.cli.analysis import analyze_path
 from haql_learner.cli.analysis import main as analyze_main
 from haql_learner.core.bag import load_bag
@@ -109,13 +109,7 @@ def test_truncated_foreign_and_missing_inputs_exit_2(tmp_path, capsys):
     cut.write_bytes(raw[: len(raw) // 2])
     other = tmp_path / "text.mcap"
     other.write_text("hello")
-    from mcap_ros2.writer import Writer
-    foreign = tmp_path / "foreign.mcap"
-    with open(foreign, "wb") as f:
-        w = Writer(f)
-        sch = w.register_msgdef("std_msgs/msg/String", "string data\n")
-        w.write_message("/chatter", sch, {"data": "hi"}, log_time=1, publish_time=1)
-        w.finish()
+    foreign = write_string_bag(tmp_path / "foreign.mcap")
     r = subprocess.run([sys.executable, "-m", "haql_learner.cli.analysis", str(cut)], capture_output=True, text=True)
     assert r.returncode == 2 and "truncated" in r.stderr and len(r.stderr.strip().splitlines()) == 1
     for path, word in ((other, "not an MCAP"), (foreign, "no haql_msgs"), (tmp_path / "missing.mcap", "no such file")):

@@ -277,13 +277,8 @@ def test_truncated_bag_error_names_haql_bag_recover_and_a_directory_keeps_the_go
 
 
 def test_a_foreign_bag_reusing_our_type_name_is_called_foreign_not_truncated(tmp_path):
-    from mcap_ros2.writer import Writer
+    from bagutil import write_string_bag
 
-    bag = tmp_path / "foreign.mcap"
-    with open(bag, "wb") as f:
-        w = Writer(f)
-        sch = w.register_msgdef("haql_msgs/msg/EpisodeSummary", "string data\n")
-        w.write_message("/episode_summary", sch, {"data": "hi"}, log_time=1, publish_time=1)
-        w.finish()
+    bag = write_string_bag(tmp_path / "foreign.mcap", "haql_msgs/msg/EpisodeSummary", "/episode_summary")
     line = _one_line_error(_run("haql_learner.cli.analysis", str(bag), "--out", str(tmp_path / "r")))
     assert "foreign" in line and "truncated" not in line

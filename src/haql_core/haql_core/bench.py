@@ -33,15 +33,7 @@ def _measure(world: GridWorld, algo: str, seconds: float, seed: int) -> dict:
         t_total += time.perf_counter() - t0
         cpu_total += time.process_time() - c0
         n = min(n * 2, 1 << 20)
-    steps = sess.env_steps - steps0
-    return {
-        "env_steps": steps,
-        "seconds": t_total,
-        "cpu_seconds": cpu_total,
-        "steps_per_second": steps / t_total,
-        "steps_per_cpu_second": steps / max(cpu_total, 1e-9),
-        "episodes": sess.episodes,
-    }
+    return {**_rates(sess.env_steps - steps0, t_total, cpu_total), "episodes": sess.episodes}
 
 
 def _measure_reference(world: GridWorld, seconds: float, seed: int) -> dict:
@@ -55,13 +47,17 @@ def _measure_reference(world: GridWorld, seconds: float, seed: int) -> dict:
             steps += 1
             if t.terminal or t.truncated:
                 runner.start_episode()
-    dt, cpu = time.perf_counter() - t0, time.process_time() - c0
+    return _rates(steps, time.perf_counter() - t0, time.process_time() - c0)
+
+
+def _rates(steps: int, seconds: float, cpu_seconds: float) -> dict:
+    """Env-steps, wall and CPU seconds, and the two rates of one measurement."""
     return {
         "env_steps": steps,
-        "seconds": dt,
-        "cpu_seconds": cpu,
-        "steps_per_second": steps / dt,
-        "steps_per_cpu_second": steps / max(cpu, 1e-9),
+        "seconds": seconds,
+        "cpu_seconds": cpu_seconds,
+        "steps_per_second": steps / seconds,
+        "steps_per_cpu_second": steps / max(cpu_seconds, 1e-9),
     }
 
 
