@@ -20,6 +20,7 @@ MODULES = [
     "cli",
     "bench",
     "fig61",
+    "robot",
 ]
 
 

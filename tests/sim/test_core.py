@@ -8,9 +8,8 @@ import sys
 
 import numpy as np
 import pytest
+from haql_core.robot import MacroAction, Pose2D
 from haql_sim.core import (
-    MacroAction,
-    Pose2D,
     SimConfig,
     SimError,
     Simulator,

@@ -198,3 +198,29 @@ def test_disc_kernel_matches_reference_and_sweep_stops_the_disc(world):
     # the turnable body (circumscribed disc) stops rc from the wall face at x = 0.1, the footprint at hl
     s = kernels.sweep_free_fraction(0.8, 1.5, math.pi, -0.5, 0.0, 0.0, 10, 0.5, 1e-4, hl, hw, world.boxes, rc)
     assert 0.8 - s * 0.5 == pytest.approx(0.1 + rc, abs=2e-4)
+
+
+def test_jitted_wrap_agrees_with_haql_core_wrap_angle():
+    """kernels._wrap is the numba copy of haql_core.robot.wrap_angle: same range, equal up to rounding."""
+    from haql_core.robot import wrap_angle
+
+    for a in (math.pi, -math.pi, 0.0):
+        assert kernels._wrap(a) == wrap_angle(a)
+    a = np.random.default_rng(3).uniform(-20, 20, 5000)
+    w = np.array([kernels._wrap(float(v)) for v in a])
+    assert np.all(w > -math.pi) and np.all(w <= math.pi)
+    np.testing.assert_allclose(w, wrap_angle(a), rtol=0, atol=1e-13)
+
+
+def test_noise_free_action_codes_agree_with_macro_action(world):
+    """The lattice kernel's action codes move as haql_core.robot.MacroAction's translation and rotation say."""
+    from haql_core.robot import MacroAction
+
+    hl, hw = robot.BODY_LENGTH / 2, robot.BODY_WIDTH / 2
+    cox, coy = world.map.origin
+    x0, y0, t0 = 5.0, 5.0, 0.3
+    for a in MacroAction:
+        x, y, t = kernels.noise_free_action(x0, y0, t0, int(a), 0.5, 0.35, 0.05, 0.1, 1e-3, hl, hw, False,
+                                            world.clearance, cox, coy, world.map.resolution, world.boxes)
+        assert (x - x0) * math.cos(t0) + (y - y0) * math.sin(t0) == pytest.approx(0.5 * a.translation)
+        assert t - t0 == pytest.approx(0.35 * a.rotation)

@@ -6,7 +6,8 @@ import math
 
 import numpy as np
 import pytest
-from haql_sim.core import MacroAction, Pose2D, SimConfig, Simulator
+from haql_core.robot import MacroAction, Pose2D
+from haql_sim.core import SimConfig, Simulator
 from haql_sim.optimum import OptimalActions
 from PIL import Image
 

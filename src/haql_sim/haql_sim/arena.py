@@ -20,6 +20,7 @@ from pathlib import Path
 
 import numpy as np
 from haql_core.occupancy_map import OccupancyMap, load_map
+from haql_core.robot import ARENA_SIZE, GOAL_REGION
 
 __all__ = [
     "ARENA_RESOLUTION",
@@ -32,14 +33,8 @@ __all__ = [
     "write_default_arena",
 ]
 
-ARENA_SIZE = 10.0
-"""Side of the square room in metres (Sec. 6.3)."""
-
 ARENA_RESOLUTION = 0.05
 """Metres per pixel of the shipped map."""
-
-GOAL_REGION = (9.25, 9.75, 9.25, 9.75)
-"""Goal region ``(x_min, x_max, y_min, y_max)`` in metres: "9250mm <= x, y <= 9750mm" (Sec. 6.3)."""
 
 _OUTER_WALL = 0.1
 

@@ -40,46 +40,20 @@ from __future__ import annotations
 import dataclasses
 import math
 from dataclasses import dataclass, field
-from enum import IntEnum
 from pathlib import Path
 
 import numpy as np
 from haql_core.occupancy_map import MapFormatError, OccupancyMap, load_map
+from haql_core.robot import MacroAction, Pose2D, wrap_angle
 
-from . import kernels, odometry, robot
+from . import kernels, robot
 from .world import World, WorldError
 
-__all__ = ["ActionResult", "MacroAction", "Pose2D", "SimConfig", "SimError", "Simulator", "config_from_dict"]
+__all__ = ["ActionResult", "SimConfig", "SimError", "Simulator", "config_from_dict"]
 
 
 class SimError(RuntimeError):
     """A bad map, URDF, configuration, action code or reset pose; the message is one line."""
-
-
-class MacroAction(IntEnum):
-    """The paper's four macro-actions (Sec. 6.3); values equal the ``haql_msgs/srv/ExecuteAction`` codes."""
-
-    AHEAD = 0
-    """Move ahead by ``step_distance`` (one robot diameter)."""
-    BACK = 1
-    """Move backwards by ``step_distance``."""
-    TURN_LEFT = 2
-    """Turn anticlockwise by ``turn_angle``."""
-    TURN_RIGHT = 3
-    """Turn clockwise by ``turn_angle``."""
-
-
-@dataclass(frozen=True)
-class Pose2D:
-    """A planar pose in the map frame: metres, radians in (-pi, pi]."""
-
-    x: float
-    y: float
-    theta: float
-
-    def as_array(self) -> np.ndarray:
-        """Return ``[x, y, theta]`` as float64."""
-        return np.array([self.x, self.y, self.theta], dtype=np.float64)
 
 
 def _f(default, doc: str, lo=None, hi=None, read_only: bool = False, choices=None):
@@ -252,7 +226,7 @@ class Simulator:
         self._alphas = np.array([config.odom_alpha1, config.odom_alpha2, config.odom_alpha3, config.odom_alpha4])
         self._setup_rays()
         if config.backend == "dynamic":
-            from .dynamic import DynamicDrive
+            from .dynamic import DynamicDrive  # only when asked for (dynamic.py does not import this module)
 
             try:
                 self._drive = DynamicDrive(self._world, config)
@@ -351,7 +325,7 @@ class Simulator:
                 raise SimError(f"reset pose ({x}, {y}, {th}) is not finite")
             if not bool(self.map.contains(x, y)):
                 raise SimError(f"reset pose ({x:.3f}, {y:.3f}) is outside the map")
-            pose = Pose2D(x, y, odometry.wrap_angle(th))
+            pose = Pose2D(x, y, wrap_angle(th))
             if w.collides(pose.x, pose.y, pose.theta):
                 raise SimError(f"reset pose ({pose.x:.3f}, {pose.y:.3f}, {pose.theta:.3f}) is in collision with a wall")
         if self._drive is not None:
@@ -468,7 +442,7 @@ class Simulator:
         for _ in range(100_000):
             x = ox + self._rng_reset.random() * m.width
             y = oy + self._rng_reset.random() * m.height
-            th = odometry.wrap_angle(self._rng_reset.uniform(-math.pi, math.pi))
+            th = wrap_angle(self._rng_reset.uniform(-math.pi, math.pi))
             if w.clearance_at(x, y) >= need and not w.collides(x, y, th):
                 return Pose2D(float(x), float(y), float(th))
         raise SimError(f"{m.source or 'map'}: no collision-free pose with {need:.2f} m clearance found")
@@ -478,12 +452,12 @@ class Simulator:
         cfg, w = self.config, self._world
         x0, y0, t0 = self._true
         dh = cfg.actuation_heading_std * self._rng_act.standard_normal()
-        translating = act in (MacroAction.AHEAD, MacroAction.BACK)
+        translating = act.translation != 0
         if translating:
             d = max(0.0, cfg.step_distance + cfg.actuation_distance_std * self._rng_act.standard_normal())
-            sign, turn = (1.0 if act == MacroAction.AHEAD else -1.0), 0.0
+            sign, turn = float(act.translation), 0.0
         else:
-            d, sign, turn = 0.0, 0.0, (cfg.turn_angle if act == MacroAction.TURN_LEFT else -cfg.turn_angle)
+            d, sign, turn = 0.0, 0.0, act.rotation * cfg.turn_angle
         radius = w.stop_radius(cfg.translation_stop, x0, y0) if translating else 0.0
         if cfg.query_engine == "boxes":
             s_free, dx, dy, dt, length = kernels.macro_action_motion(
@@ -499,7 +473,7 @@ class Simulator:
             duration = _profile_time(s_free * length, cfg.linear_speed, cfg.linear_accel)
         else:
             duration = _profile_time(s_free * abs(dt), cfg.angular_speed, cfg.angular_accel)
-        return (x, y, odometry.wrap_angle(t)), bumped, duration
+        return (x, y, wrap_angle(t)), bumped, duration
 
     def _pybullet_motion(self, x0, y0, t0, sign, d, dh, turn, radius):
         """:func:`kernels.macro_action_motion` with pybullet contact queries (the reference engine)."""

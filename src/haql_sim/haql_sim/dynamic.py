@@ -13,6 +13,7 @@ from __future__ import annotations
 import math
 
 import pybullet as pb
+from haql_core.robot import MacroAction
 
 from . import kernels, robot
 from .world import World
@@ -66,20 +67,18 @@ class DynamicDrive:
             pb.stepSimulation(physicsClientId=cid)
         return self.w.base_pose()
 
-    def execute(self, act) -> tuple[tuple[float, float, float], bool, float, tuple[float, float, float]]:
+    def execute(self, act: MacroAction) -> tuple[tuple[float, float, float], bool, float, tuple[float, float, float]]:
         """Run one macro-action; return ``(true_pose, bumped, duration_s, encoder_pose)``.
 
         ``encoder_pose`` is the start pose advanced by wheel-encoder dead reckoning (differential-drive
         kinematics integrated every physics step), so it includes the effect of wheel slip.
         """
-        from .core import MacroAction
-
         cfg = self.cfg
-        if act in (MacroAction.AHEAD, MacroAction.BACK):
-            sign = 1.0 if act == MacroAction.AHEAD else -1.0
+        if act.translation != 0:
+            sign = float(act.translation)
             target, vmax, amax, linear = cfg.step_distance, cfg.linear_speed, cfg.linear_accel, True
         else:
-            sign = 1.0 if act == MacroAction.TURN_LEFT else -1.0
+            sign = float(act.rotation)
             target, vmax, amax, linear = cfg.turn_angle, cfg.angular_speed, cfg.angular_accel, False
         cid, rid = self.w.client, self.w.robot_id
         l0, r0 = self._wheels()

@@ -334,7 +334,8 @@ def macro_action_motion(x0: float, y0: float, t0: float, translation: float, dis
 
 @njit(cache=True)
 def _wrap(a: float) -> float:
-    """Wrap to (-pi, pi] (as haql_sim.odometry.wrap_angle, up to rounding)."""
+    """Wrap to (-pi, pi]: the jitted copy of :func:`haql_core.robot.wrap_angle` (equal up to rounding, and
+    at +-pi; kept in its atan2 form so that trajectories stay as they were; tests/sim test_kernels_and_arena)."""
     w = math.atan2(math.sin(a), math.cos(a))
     return w + 2.0 * math.pi if w <= -math.pi else w
 
@@ -413,7 +414,7 @@ def noise_free_action(x: float, y: float, t: float, action: int, step_distance: 
                       half_width: float, turnable: bool, clearance: np.ndarray, cox: float, coy: float,
                       cres: float, boxes: np.ndarray):
     """End pose ``(x, y, theta)`` of a macro-action (0 AHEAD, 1 BACK, 2 TURN_LEFT, 3 TURN_RIGHT) without noise."""
-    if action < 2:
+    if action < 2:  # codes and signs of haql_core.robot.MacroAction (.translation, .rotation); tested to agree
         sign, turn = (1.0 if action == 0 else -1.0), 0.0
         radius = translation_stop_radius(x, y, half_length, half_width, turnable, boxes)
     else:

@@ -18,18 +18,11 @@ from __future__ import annotations
 import math
 
 import numpy as np
+from haql_core.robot import wrap_angle
 
-__all__ = ["compose", "decompose_motion", "odometry_variances", "propagate_covariance", "sample_odometry", "wrap_angle"]
+__all__ = ["compose", "decompose_motion", "odometry_variances", "propagate_covariance", "sample_odometry"]
 
 _MIN_TRANS = 1e-6
-
-
-def wrap_angle(a: float) -> float:
-    """Wrap an angle to (-pi, pi]."""
-    a = math.fmod(a + math.pi, 2.0 * math.pi)
-    if a <= 0.0:
-        a += 2.0 * math.pi
-    return a - math.pi
 
 
 def decompose_motion(x0: float, y0: float, t0: float, x1: float, y1: float, t1: float) -> tuple[float, float, float]:

@@ -30,9 +30,10 @@ from pathlib import Path
 
 import numpy as np
 from haql_core.occupancy_map import MapFormatError, OccupancyMap, load_map
+from haql_core.robot import GOAL_REGION
 
 from . import kernels, robot
-from .arena import GOAL_REGION, default_map_path
+from .arena import default_map_path
 from .core import SimConfig, SimError
 from .world import World, WorldError
 

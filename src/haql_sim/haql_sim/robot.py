@@ -9,7 +9,7 @@ from __future__ import annotations
 import math
 from pathlib import Path
 
-import numpy as np
+from haql_core.robot import SONAR_MOUNTS
 
 __all__ = [
     "BODY_HEIGHT",
@@ -39,22 +39,6 @@ CIRCUMSCRIBED_RADIUS = math.hypot(BODY_LENGTH / 2, BODY_WIDTH / 2)
 """Radius of the circle around the axle midpoint that contains the whole footprint (m)."""
 SONAR_HEIGHT = 0.2
 """Height of the sonar ring above the floor (m)."""
-
-SONAR_MOUNTS = np.array(
-    [
-        [0.069, 0.136, math.radians(90.0)],
-        [0.114, 0.119, math.radians(50.0)],
-        [0.148, 0.078, math.radians(30.0)],
-        [0.166, 0.027, math.radians(10.0)],
-        [0.166, -0.027, math.radians(-10.0)],
-        [0.148, -0.078, math.radians(-30.0)],
-        [0.114, -0.119, math.radians(-50.0)],
-        [0.069, -0.136, math.radians(-90.0)],
-    ],
-    dtype=np.float64,
-)
-"""float64[8, 3]: (x, y, beam angle) of the 8 front sonars, ordered left (+90 deg) to right (-90 deg), as in ARIA."""
-SONAR_MOUNTS.setflags(write=False)
 
 
 def urdf_path() -> Path:
