@@ -8,6 +8,7 @@
   <license>Apache-2.0</license>
 
   <exec_depend>haql_core</exec_depend>
+  <exec_depend>haql_ros</exec_depend>
   <exec_depend>haql_sim</exec_depend>
   <exec_depend>haql_localization</exec_depend>
   <exec_depend>haql_msgs</exec_depend>

@@ -8,6 +8,7 @@
   <license>Apache-2.0</license>
 
   <exec_depend>haql_core</exec_depend>
+  <exec_depend>haql_ros</exec_depend>
   <exec_depend>haql_msgs</exec_depend>
   <exec_depend>rclpy</exec_depend>
   <exec_depend>std_msgs</exec_depend>

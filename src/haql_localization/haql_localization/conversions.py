@@ -9,6 +9,7 @@ import numpy as np
 from builtin_interfaces.msg import Time
 from geometry_msgs.msg import Pose, PoseArray, PoseWithCovarianceStamped
 from haql_core.occupancy_map import OccupancyMap
+from haql_ros.conversions import set_yaw, stamp_from_ns, stamp_to_ns, yaw_from_quaternion
 
 from .core import LocalizationError, PoseEstimate, SonarGeometry
 
@@ -25,26 +26,6 @@ __all__ = [
 
 OCCUPIED_THRESHOLD = 65
 """OccupancyGrid values at or above this are obstacles (map_server's occupied_thresh 0.65); -1 is unknown."""
-
-
-def stamp_to_ns(stamp: Time) -> int:
-    """builtin_interfaces/Time -> integer nanoseconds."""
-    return int(stamp.sec) * 1_000_000_000 + int(stamp.nanosec)
-
-
-def stamp_from_ns(ns: int) -> Time:
-    """Integer nanoseconds -> builtin_interfaces/Time."""
-    return Time(sec=int(ns // 1_000_000_000), nanosec=int(ns % 1_000_000_000))
-
-
-def yaw_from_quaternion(q) -> float:
-    """Heading (rotation about z) of a geometry_msgs/Quaternion."""
-    return math.atan2(2.0 * (q.w * q.z + q.x * q.y), 1.0 - 2.0 * (q.y * q.y + q.z * q.z))
-
-
-def _set_yaw(q, yaw: float) -> None:
-    q.x, q.y = 0.0, 0.0
-    q.z, q.w = math.sin(0.5 * yaw), math.cos(0.5 * yaw)
 
 
 def pose_from_pose_msg(pose: Pose) -> tuple[float, float, float]:
@@ -66,7 +47,7 @@ def estimate_to_msg(est: PoseEstimate, stamp: Time, frame_id: str) -> PoseWithCo
     msg.header.frame_id = frame_id
     msg.pose.pose.position.x = float(est.x)
     msg.pose.pose.position.y = float(est.y)
-    _set_yaw(msg.pose.pose.orientation, est.theta)
+    set_yaw(msg.pose.pose.orientation, est.theta)
     cov = np.zeros((6, 6))
     idx = [0, 1, 5]
     cov[np.ix_(idx, idx)] = est.covariance

@@ -2,18 +2,17 @@
 
 from __future__ import annotations
 
-import math
-
 import numpy as np
 from builtin_interfaces.msg import Time
 from geometry_msgs.msg import Pose2D as Pose2DMsg
 from haql_core.occupancy_map import OccupancyMap
+from haql_core.robot import Pose2D
+from haql_ros.conversions import set_yaw, stamp_from_ns, stamp_to_ns
 from nav_msgs.msg import OccupancyGrid, Odometry
 from rosgraph_msgs.msg import Clock
 
 from haql_msgs.msg import SonarArray
 
-from .core import Pose2D
 
 __all__ = [
     "clock_msg",
@@ -27,17 +26,6 @@ __all__ = [
 ]
 
 MAP_FRAME, ODOM_FRAME, BASE_FRAME = "map", "odom", "base_link"
-
-
-def stamp_from_ns(ns: int) -> Time:
-    """builtin_interfaces/Time from integer nanoseconds."""
-    sec, nsec = divmod(int(ns), 1_000_000_000)
-    return Time(sec=sec, nanosec=nsec)
-
-
-def stamp_to_ns(stamp: Time) -> int:
-    """Integer nanoseconds from builtin_interfaces/Time."""
-    return int(stamp.sec) * 1_000_000_000 + int(stamp.nanosec)
 
 
 def pose2d_to_msg(pose: Pose2D) -> Pose2DMsg:
@@ -62,8 +50,7 @@ def odometry_msg(pose: Pose2D, stamp: Time, frame_id: str, covariance: np.ndarra
     msg.child_frame_id = BASE_FRAME
     msg.pose.pose.position.x = float(pose.x)
     msg.pose.pose.position.y = float(pose.y)
-    msg.pose.pose.orientation.z = math.sin(pose.theta / 2)
-    msg.pose.pose.orientation.w = math.cos(pose.theta / 2)
+    set_yaw(msg.pose.pose.orientation, pose.theta)
     if covariance is not None:
         cov6 = np.zeros((6, 6))
         idx = [0, 1, 5]

@@ -16,6 +16,7 @@ import sys
 
 import numpy as np
 from haql_core.occupancy_map import OccupancyMap
+from haql_core.robot import yaw_to_quaternion
 from scipy import ndimage
 
 from . import kernels, robot
@@ -185,7 +186,7 @@ class World:
         pb.resetBasePositionAndOrientation(
             self.robot_id,
             [x + c * lx - s * ly, y + s * lx + c * ly, z + lz],
-            [0.0, 0.0, math.sin(theta / 2), math.cos(theta / 2)],
+            list(yaw_to_quaternion(theta)),
             physicsClientId=self.client,
         )
 

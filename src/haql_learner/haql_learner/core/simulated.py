@@ -14,10 +14,10 @@ was carried to a new place would need; the first estimate comes from the reset's
 
 from __future__ import annotations
 
-import math
 from dataclasses import dataclass
 
 import numpy as np
+from haql_core.robot import quaternion_to_yaw, yaw_to_quaternion
 
 from .environment import IdealizedRobot, Observation
 
@@ -32,13 +32,12 @@ def _f32(values) -> np.ndarray:
 def as_transmitted(odom_pose, ranges) -> tuple[tuple[float, float, float], np.ndarray]:
     """Odometry and sonar ranges exactly as the mcl node reads them from the simulator's messages.
 
-    nav_msgs/Odometry carries the heading as a quaternion (``haql_sim.conversions.odometry_msg``: z = sin(θ/2),
-    w = cos(θ/2)), read back with ``haql_localization.conversions.yaw_from_quaternion``; haql_msgs/SonarArray
+    nav_msgs/Odometry carries the heading as a quaternion (``haql_core.robot.yaw_to_quaternion``), read back
+    with ``haql_core.robot.quaternion_to_yaw`` (both through ``haql_ros.conversions``); haql_msgs/SonarArray
     carries float32 ranges. Feeding the filter these values makes the in-process driver bit-identical to the
     graph (tests/learner/test_graph.py).
     """
-    z, w = math.sin(odom_pose.theta / 2), math.cos(odom_pose.theta / 2)
-    theta = math.atan2(2.0 * (w * z), 1.0 - 2.0 * (z * z))
+    theta = quaternion_to_yaw(*yaw_to_quaternion(odom_pose.theta))
     return (float(odom_pose.x), float(odom_pose.y), theta), _f32(ranges)
 
 

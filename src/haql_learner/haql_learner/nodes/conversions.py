@@ -2,11 +2,9 @@
 
 from __future__ import annotations
 
-import math
-
 import numpy as np
-from builtin_interfaces.msg import Time
 from geometry_msgs.msg import Pose2D
+from haql_ros.conversions import stamp_from_ns, stamp_to_ns, yaw_from_quaternion
 from nav_msgs.msg import OccupancyGrid
 
 from haql_msgs.msg import EpisodeSummary, Heuristic, LearningStep
@@ -19,26 +17,12 @@ __all__ = ["episode_msg", "grid_msg", "heuristic_from_msg", "heuristic_msg", "po
            "stamp_to_ns", "step_msg"]
 
 
-def stamp_from_ns(ns: int) -> Time:
-    """builtin_interfaces/Time from integer nanoseconds."""
-    return Time(sec=int(ns // 1_000_000_000), nanosec=int(ns % 1_000_000_000))
-
-
-def stamp_to_ns(t: Time) -> int:
-    """Integer nanoseconds of a builtin_interfaces/Time."""
-    return int(t.sec) * 1_000_000_000 + int(t.nanosec)
-
-
-def _yaw(q) -> float:
-    return math.atan2(2.0 * (q.w * q.z + q.x * q.y), 1.0 - 2.0 * (q.y * q.y + q.z * q.z))
-
-
 def pose_from_msg(msg) -> tuple[float, float, float]:
     """(x, y, theta) of a PoseWithCovarianceStamped, Odometry or PoseStamped message."""
     p = msg.pose
     while hasattr(p, "pose"):
         p = p.pose
-    return float(p.position.x), float(p.position.y), _yaw(p.orientation)
+    return float(p.position.x), float(p.position.y), yaw_from_quaternion(p.orientation)
 
 
 def _pose2d(p) -> Pose2D:
