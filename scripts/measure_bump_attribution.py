@@ -19,7 +19,8 @@ import numpy as np
 from tqdm import tqdm
 
 from haql_learner.core.session import session_seeds
-from haql_learner.core.heuristic import NO_ACTION, RobotAction, build_robot_heuristic
+from haql_core.robot import MacroAction
+from haql_learner.core.heuristic import NO_ACTION, build_robot_heuristic
 from haql_learner.core.learner import LearnerConfig
 from haql_learner.core.session import run_session
 from haql_learner.core.simulated import SimulatedRobot, SimulatedRobotConfig
@@ -39,8 +40,8 @@ def one_session(seed: int, session: int, max_offset: float) -> dict:
     bumps, prev = [], {}
 
     def on_step(r):
-        if r.bumped and r.action in (RobotAction.AHEAD, RobotAction.BACK) and r.step > 1:
-            theta = translation_heading(prev["theta"], 1 if r.action == RobotAction.AHEAD else -1)
+        if r.bumped and r.action in (MacroAction.AHEAD, MacroAction.BACK) and r.step > 1:
+            theta = translation_heading(prev["theta"], 1 if r.action == MacroAction.AHEAD else -1)
             d = direction_of_angle(theta)
             off = abs((theta - d * math.pi / 2 + math.pi) % (2 * math.pi) - math.pi)
             cell = space.cell_xy(*prev["xy"])

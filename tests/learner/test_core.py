@@ -6,10 +6,10 @@ import sys
 
 import numpy as np
 import pytest
+from haql_core.robot import MacroAction
 from haql_learner.core.environment import IdealizedRobot
 from haql_learner.core.heuristic import (
     NO_ACTION,
-    RobotAction,
     RobotHeuristic,
     build_robot_heuristic,
     heuristic_backpropagation_cells_weighted,
@@ -92,22 +92,22 @@ def _heuristic_with_direction(direction_deg):
 
 def test_heuristic_rule_turns_towards_direction_then_ahead():
     h = _heuristic_with_direction(0.0)       # cell 0 points east
-    assert h.action(0 * 16 + 0) == RobotAction.AHEAD
-    assert h.action(0 * 16 + 2) == RobotAction.TURN_RIGHT   # heading 45 deg -> turn clockwise
-    assert h.action(0 * 16 + 14) == RobotAction.TURN_LEFT   # heading -45 deg -> anticlockwise
+    assert h.action(0 * 16 + 0) == MacroAction.AHEAD
+    assert h.action(0 * 16 + 2) == MacroAction.TURN_RIGHT   # heading 45 deg -> turn clockwise
+    assert h.action(0 * 16 + 14) == MacroAction.TURN_LEFT   # heading -45 deg -> anticlockwise
     assert h.action(1 * 16 + 0) == NO_ACTION                # undefined cell
     hn = _heuristic_with_direction(90.0)
-    assert hn.action(4) == RobotAction.AHEAD and hn.action(0) == RobotAction.TURN_LEFT
+    assert hn.action(4) == MacroAction.AHEAD and hn.action(0) == MacroAction.TURN_LEFT
     assert set(np.unique(h.policy[:16])) <= {0, 2, 3}       # BACK is never the heuristic
 
 
 def test_heuristic_rule_for_diagonal_directions():
     for deg, sector in ((45, 2), (135, 6), (-135, 10), (-45, 14)):
         h = _heuristic_with_direction(deg)
-        assert h.action(sector) == RobotAction.AHEAD                 # a diagonal is a sector centre
-        assert h.action((sector - 2) % 16) == RobotAction.TURN_LEFT  # 45 deg to the right of it
-        assert h.action((sector + 2) % 16) == RobotAction.TURN_RIGHT
-        assert h.action((sector + 8) % 16) in (RobotAction.TURN_LEFT, RobotAction.TURN_RIGHT)
+        assert h.action(sector) == MacroAction.AHEAD                 # a diagonal is a sector centre
+        assert h.action((sector - 2) % 16) == MacroAction.TURN_LEFT  # 45 deg to the right of it
+        assert h.action((sector + 2) % 16) == MacroAction.TURN_RIGHT
+        assert h.action((sector + 8) % 16) in (MacroAction.TURN_LEFT, MacroAction.TURN_RIGHT)
 
 
 def _passable_grid(free: np.ndarray) -> np.ndarray:
@@ -321,3 +321,28 @@ def test_session_branches_after_the_heuristic_is_built(tmp_path):
     assert [e.start_truth for e in other.episodes] == [e.start_truth for e in full.episodes]  # same starts
     assert full.heuristic.defined_cells > 100
     assert not np.array_equal(other.heuristic.direction, full.heuristic.direction, equal_nan=True)
+
+
+def test_heuristic_policy_unchanged_by_the_wrap_convention():
+    """pi^H under haql_core.robot.wrap_angle ((-pi, pi], opposite turns right) equals the former [-pi, pi) rule
+    for every direction the heuristic can hold: the move angles and atan2 towards a goal centre."""
+    from haql_learner.core.heuristic import MOVE_ANGLES
+
+    def old_policy(d, sp):
+        wrap = lambda a: (np.asarray(a) + math.pi) % (2.0 * math.pi) - math.pi  # noqa: E731
+        centres = np.array([float(wrap(sp.sector_offset + (k + 0.5) * sp.sector_width))
+                            for k in range(sp.config.heading_sectors)])
+        delta = wrap(d[:, None] - centres[None, :])
+        pol = np.where(delta > 0.0, int(MacroAction.TURN_LEFT), int(MacroAction.TURN_RIGHT))
+        return np.where(np.abs(delta) < sp.sector_width / 2.0 - 1e-9, int(MacroAction.AHEAD), pol).reshape(-1)
+
+    h = np.arange(-40, 41) * 0.125
+    d = set(MOVE_ANGLES) | {math.atan2(dy, dx) for dx in h for dy in h if dx or dy}
+    d = np.array(sorted(d) + list(np.random.default_rng(0).uniform(-math.pi, math.pi, 2000)))
+    for sectors in (4, 8, 16, 32, 64):
+        for offset in (None, 0.0):
+            sp = StateSpace(StateSpaceConfig(cells_x=len(d), cells_y=1, heading_sectors=sectors, sector_offset=offset))
+            z = np.zeros((1, len(d)), dtype=np.int64)
+            h_new = RobotHeuristic(space=sp, direction=d.reshape(1, -1), iteration=z, sketch=z.astype(bool),
+                                   goal_cells=[])
+            assert np.array_equal(h_new.policy, old_policy(d, sp)), (sectors, offset)

@@ -17,8 +17,8 @@ from dataclasses import dataclass
 from typing import Protocol
 
 import numpy as np
+from haql_core.robot import MacroAction, wrap_angle
 
-from .heuristic import RobotAction
 
 __all__ = ["IdealizedRobot", "Observation", "RobotEnvironment"]
 
@@ -116,13 +116,12 @@ class IdealizedRobot:
     def step(self, action: int) -> Observation:
         """Execute a macro-action; translations stop at contact (bumped)."""
         x, y, th = self.pose
-        a = RobotAction(int(action))
-        if a in (RobotAction.TURN_LEFT, RobotAction.TURN_RIGHT):
-            th = th + (self.turn_angle if a == RobotAction.TURN_LEFT else -self.turn_angle)
-            th = (th + math.pi) % (2.0 * math.pi) - math.pi
+        a = MacroAction(int(action))
+        if a.rotation != 0:
+            th = wrap_angle(th + a.rotation * self.turn_angle)
             self.pose = (x, y, th)
             return self._obs(False)
-        sign = 1.0 if a == RobotAction.AHEAD else -1.0
+        sign = float(a.translation)
         n = 20
         ds = sign * self.step_length / n
         bumped = False

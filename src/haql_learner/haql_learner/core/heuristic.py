@@ -24,7 +24,8 @@ into (issue 12: with ``order`` the heuristic hugged walls and the robot got pinn
 Rule for pi^H(s), s = (cell, heading sector k):
     let d be the backpropagated direction of the cell and phi_k the centre of sector k;
     if d lies inside sector k (``|wrap(d - phi_k)| < sector_width / 2``) -> AHEAD;
-    else turn towards d the short way: ``wrap(d - phi_k) > 0`` -> TURN_LEFT, otherwise TURN_RIGHT;
+    else turn towards d the short way: ``0 < wrap(d - phi_k) < pi`` -> TURN_LEFT, otherwise TURN_RIGHT
+    (so exactly opposite turns right);
     no heuristic (-1) where the cell has no direction. BACK is never the heuristic action. With 16 sectors
     centred on the cardinal directions, the diagonal directions (odd multiples of pi/4) are sector centres too.
 
@@ -35,12 +36,12 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
-from enum import IntEnum
 
 import numpy as np
 from haql_core.heuristic import heuristic_backpropagation, heuristic_backpropagation_weighted
+from haql_core.robot import MacroAction, wrap_angle
 
-from .state import GoalRegion, StateSpace, wrap_angle
+from .state import GoalRegion, StateSpace
 from .structure import (
     DIAGONAL_ANGLES,
     DIAGONAL_OFFSETS,
@@ -54,7 +55,6 @@ __all__ = [
     "CONNECTIVITIES",
     "NO_ACTION",
     "TIE_BREAKS",
-    "RobotAction",
     "RobotHeuristic",
     "build_robot_heuristic",
     "heuristic_backpropagation_cells",
@@ -72,15 +72,6 @@ MOVE_ANGLES = DIRECTION_ANGLES + DIAGONAL_ANGLES
 
 NO_ACTION = -1
 """pi^H(s) where no heuristic is defined."""
-
-
-class RobotAction(IntEnum):
-    """The four macro-actions of Sec. 6.3; values equal ``haql_msgs/ExecuteAction`` codes."""
-
-    AHEAD = 0
-    BACK = 1
-    TURN_LEFT = 2
-    TURN_RIGHT = 3
 
 
 def heuristic_backpropagation_cells(passable: np.ndarray, goal_cells: list[int], cells_x: int):
@@ -159,7 +150,7 @@ class RobotHeuristic:
         iteration: int64[cells_y, cells_x], backpropagation iteration (0 = goal cell, -1 = unreached).
         sketch: bool[cells_y, cells_x], the thresholded visit map it was built from.
         goal_cells: the cell indices the propagation started from.
-        policy: int64[n_states], pi^H(s) as a :class:`RobotAction` value or ``NO_ACTION``.
+        policy: int64[n_states], pi^H(s) as a :class:`~haql_core.robot.MacroAction` value or ``NO_ACTION``.
     """
 
     space: StateSpace
@@ -178,9 +169,10 @@ class RobotHeuristic:
         sectors = sp.config.heading_sectors
         centres = np.array([sp.sector_centre(k) for k in range(sectors)])
         d = self.direction.reshape(-1)
-        delta = wrap_angle(d[:, None] - centres[None, :])  # (cells, sectors)
-        pol = np.where(delta > 0.0, int(RobotAction.TURN_LEFT), int(RobotAction.TURN_RIGHT))
-        pol = np.where(np.abs(delta) < sp.sector_width / 2.0 - 1e-9, int(RobotAction.AHEAD), pol)
+        delta = wrap_angle(d[:, None] - centres[None, :])  # (cells, sectors), in (-pi, pi]
+        left = (delta > 0.0) & (delta < math.pi)  # exactly opposite (delta = pi): turn right
+        pol = np.where(left, int(MacroAction.TURN_LEFT), int(MacroAction.TURN_RIGHT))
+        pol = np.where(np.abs(delta) < sp.sector_width / 2.0 - 1e-9, int(MacroAction.AHEAD), pol)
         pol = np.where(np.isnan(d)[:, None], NO_ACTION, pol)
         return pol.reshape(-1).astype(np.int64)
 

@@ -35,7 +35,7 @@ def add_optimum(data: RunData, episodes=(5, 6, 7, 8, 9), path_episode: int = 5, 
     if not rows or st.get("env", "sim") not in ("sim", "sim-truth"):
         return 0
     from haql_core.occupancy_map import OccupancyMap
-    from haql_sim.arena import GOAL_REGION
+    from haql_core.robot import GOAL_REGION
     from haql_sim.core import SimConfig, SimError
     from haql_sim.optimum import OptimalActions
 

@@ -20,9 +20,10 @@ from dataclasses import dataclass, field
 from pathlib import Path
 
 import numpy as np
+from haql_core.robot import MacroAction
 
 from .environment import Observation, RobotEnvironment
-from .heuristic import NO_ACTION, RobotAction, RobotHeuristic, build_robot_heuristic
+from .heuristic import NO_ACTION, RobotHeuristic, build_robot_heuristic
 from .learner import LearnerConfig, TabularLearner
 from .state import GoalRegion, StateSpace
 from .structure import StructureFromExploration
@@ -133,7 +134,7 @@ def run_session(env: RobotEnvironment, config: LearnerConfig, rng: np.random.Gen
     """
     space = space or StateSpace()
     goal = goal or GoalRegion()
-    n_actions = len(RobotAction)
+    n_actions = len(MacroAction)
     structure = StructureFromExploration(space)
     result = SessionResult()
     learner = TabularLearner(config, space.n_states, n_actions, rng)
@@ -183,8 +184,8 @@ def run_session(env: RobotEnvironment, config: LearnerConfig, rng: np.random.Gen
             r = config.goal_reward if reached else config.step_reward
             learner.update(s, a, r, s2, terminal=reached)
             total += r
-            translation = 1 if a == RobotAction.AHEAD else -1 if a == RobotAction.BACK else 0
-            structure.observe(obs.estimate[0], obs.estimate[1], before.estimate[2], translation, obs.bumped)
+            structure.observe(obs.estimate[0], obs.estimate[1], before.estimate[2], MacroAction(a).translation,
+                              obs.bumped)
             if keep:
                 path.append(_pose_row(obs))
             if on_step is not None:

@@ -23,15 +23,10 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass
 
-import numpy as np
+from haql_core.robot import CELL_SIZE, GOAL_REGION, wrap_angle
 
 __all__ = ["GEOMETRY_PARAMETERS", "GoalRegion", "StateSpace", "StateSpaceConfig", "geometry_from_values",
-           "geometry_parameters", "wrap_angle"]
-
-
-def wrap_angle(a):
-    """Wrap an angle (scalar or array, radians) to ``[-pi, pi)``."""
-    return (np.asarray(a) + math.pi) % (2.0 * math.pi) - math.pi
+           "geometry_parameters"]
 
 
 @dataclass(frozen=True)
@@ -51,7 +46,7 @@ class StateSpaceConfig:
 
     cells_x: int = 20
     cells_y: int = 20
-    cell_size: float = 0.5
+    cell_size: float = CELL_SIZE
     origin_x: float = 0.0
     origin_y: float = 0.0
     heading_sectors: int = 16
@@ -110,7 +105,7 @@ class StateSpace:
         return k % self.config.heading_sectors
 
     def sector_centre(self, k: int) -> float:
-        """Centre angle of sector ``k``, wrapped to ``[-pi, pi)``."""
+        """Centre angle of sector ``k``, wrapped to ``(-pi, pi]`` (:func:`haql_core.robot.wrap_angle`)."""
         return float(wrap_angle(self.sector_offset + (k + 0.5) * self.sector_width))
 
     # ----------------------------------------------------------------- state
@@ -135,10 +130,10 @@ class GoalRegion:
         y_max: metres (9.75).
     """
 
-    x_min: float = 9.25
-    x_max: float = 9.75
-    y_min: float = 9.25
-    y_max: float = 9.75
+    x_min: float = GOAL_REGION[0]
+    x_max: float = GOAL_REGION[1]
+    y_min: float = GOAL_REGION[2]
+    y_max: float = GOAL_REGION[3]
 
     def __post_init__(self):
         if not (self.x_min <= self.x_max and self.y_min <= self.y_max):
@@ -173,12 +168,12 @@ class GoalRegion:
 GEOMETRY_PARAMETERS = {
     "cells_x": (20, "StateSpaceConfig.cells_x: cells along x"),
     "cells_y": (20, "StateSpaceConfig.cells_y: cells along y"),
-    "cell_size": (0.5, "StateSpaceConfig.cell_size: cell edge (m)"),
+    "cell_size": (CELL_SIZE, "StateSpaceConfig.cell_size: cell edge (m)"),
     "heading_sectors": (16, "StateSpaceConfig.heading_sectors: heading sectors"),
-    "goal_x_min": (9.25, "GoalRegion.x_min (m)"),
-    "goal_x_max": (9.75, "GoalRegion.x_max (m)"),
-    "goal_y_min": (9.25, "GoalRegion.y_min (m)"),
-    "goal_y_max": (9.75, "GoalRegion.y_max (m)"),
+    "goal_x_min": (GOAL_REGION[0], "GoalRegion.x_min (m)"),
+    "goal_x_max": (GOAL_REGION[1], "GoalRegion.x_max (m)"),
+    "goal_y_min": (GOAL_REGION[2], "GoalRegion.y_min (m)"),
+    "goal_y_max": (GOAL_REGION[3], "GoalRegion.y_max (m)"),
 }
 """ROS parameters of the state grid and goal region shared by the learner and heuristic nodes (paper defaults)."""
 

@@ -33,6 +33,7 @@ import numpy as np
 from geometry_msgs.msg import PoseWithCovarianceStamped
 from haql_ros.intake import take_queued
 from haql_core.params import Param
+from haql_core.robot import MacroAction
 from haql_ros.node_main import UsageError, main_wrapper
 from haql_ros.params import declare_config
 from haql_ros.qos import LATCHED, LOSSLESS
@@ -44,7 +45,7 @@ from haql_msgs.msg import Heuristic, LearningStep
 from haql_msgs.srv import BuildHeuristic, QueryHeuristic
 
 from . import conversions as conv
-from ..core.heuristic import CONNECTIVITIES, NO_ACTION, TIE_BREAKS, RobotAction, build_robot_heuristic
+from ..core.heuristic import CONNECTIVITIES, NO_ACTION, TIE_BREAKS, build_robot_heuristic
 from ..core.state import geometry_from_values, geometry_parameters
 from ..core.structure import StructureFromExploration
 
@@ -147,10 +148,8 @@ class HeuristicNode(Node):
                 x, y, th = self._poses[i]
                 self.structure.start_episode(x, y)
                 self._theta = th
-        a = int(msg.action)
-        translation = 1 if a == RobotAction.AHEAD else -1 if a == RobotAction.BACK else 0
         e = msg.estimate
-        self.structure.observe(e.x, e.y, self._theta, translation, bool(msg.bumped))
+        self.structure.observe(e.x, e.y, self._theta, MacroAction(int(msg.action)).translation, bool(msg.bumped))
         self._theta = e.theta
         self._steps += 1
         n = int(self.p["publish_every"])
