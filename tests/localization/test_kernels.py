@@ -223,3 +223,20 @@ def test_cluster_estimate_matches_reference():
     assert abs(cw - r_cw) < 1e-12 and abs(cw - 0.75) < 1e-9  # the heavier cluster holds 1200/1600
     assert abs(est[0] - 1.0) < 0.02 and abs(abs(est[2]) - 3.1) < 0.02
     assert (labels == -1).all() and (bw == 0).all()  # scratch restored
+
+
+def test_particle_heading_convention_is_kept_at_the_boundary():
+    """Particle headings stay in [-pi, pi) (angle_wrap_ref and the kernel loop), haql_core.robot.wrap_angle's
+    (-pi, pi] elsewhere: equal except at exactly +-pi."""
+    from haql_core.robot import wrap_angle
+
+    a = np.concatenate([np.random.default_rng(4).uniform(-10, 10, 5000), [math.pi, -math.pi]])
+    ref, one = K.angle_wrap_ref(a), wrap_angle(a)
+    edge = np.abs(one) == math.pi
+    assert np.array_equal(ref[~edge], one[~edge]) and np.all(ref[edge] == -math.pi)
+    p = np.zeros((1, 3))
+    p[0, 2] = math.pi - 0.5
+    assert p[0, 2] + 0.5 == math.pi  # the noise-free motion below ends exactly at pi
+    c, s = np.cos(p[:, 2]), np.sin(p[:, 2])
+    K.sample_motion_odometry(p, 1, 0.5, 0.0, 0.0, 0.5, 0.0, 0.0, 0.0, 0.0, 0.0, np.random.default_rng(0), c, s)
+    assert p[0, 2] == -math.pi

@@ -537,7 +537,7 @@ class MonteCarloLocalization:
         n = c.max_particles
         e = self.rng.standard_normal((n, 3))
         self._particles[:n] = np.array(vals) + e @ a.T
-        self._particles[:n, 2] = (self._particles[:n, 2] + math.pi) % (2 * math.pi) - math.pi
+        self._particles[:n, 2] = K.angle_wrap_ref(self._particles[:n, 2])
         self._reset_state(n)
 
     # --------------------------------------------------------------------------------------------- update

@@ -22,7 +22,6 @@ from numba import njit
 
 __all__ = [
     "IMPOSSIBLE_LOG_LIKELIHOOD",
-    "angle_wrap",
     "angle_wrap_ref",
     "beam_log_likelihoods",
     "beam_log_likelihoods_ref",
@@ -58,14 +57,13 @@ IMPOSSIBLE_LOG_LIKELIHOOD = -1.0e30
 """Log-likelihood of a particle whose robot centre is outside the map or on a non-free cell."""
 
 
-@njit(cache=True)
-def angle_wrap(a):
-    """Wrap an angle to [-pi, pi)."""
-    return (a + math.pi) % TWO_PI - math.pi
-
-
 def angle_wrap_ref(a):
-    """Wrap angles to [-pi, pi) (numpy)."""
+    """Particle headings wrapped to [-pi, pi) (numpy), as the kernels keep them (the KLD heading bins start at -pi).
+
+    Kept on purpose besides :func:`haql_core.robot.wrap_angle`, the (-pi, pi] convention of every pose outside
+    the particle set: the two are equal except at exactly +-pi, where the filter's results stay as they were
+    (tests/localization/test_kernels.py checks both and the kernels' loops).
+    """
     return (np.asarray(a) + np.pi) % (2 * np.pi) - np.pi
 
 
@@ -347,7 +345,7 @@ def sample_motion_odometry(particles, n, rot1, trans, rot2, rot1_noise, rot2_noi
         cos_th[p] = cb * ce + sb * se
         sin_th[p] = sb * ce - cb * se
         th = particles[p, 2] + (rot1 - e1) + (rot2 - e2)
-        while th >= math.pi:
+        while th >= math.pi:  # [-pi, pi), as angle_wrap_ref
             th -= TWO_PI
         while th < -math.pi:
             th += TWO_PI
@@ -903,7 +901,7 @@ def cluster_estimate(particles, weights, cos_th, sin_th, n, ox, oy, bin_xy, bin_
             d0 = particles[p, 0] - mx
             d1 = particles[p, 1] - my
             d2 = particles[p, 2] - mt
-            if d2 >= math.pi:
+            if d2 >= math.pi:  # [-pi, pi), as angle_wrap_ref
                 d2 -= TWO_PI
             elif d2 < -math.pi:
                 d2 += TWO_PI
@@ -968,6 +966,6 @@ def cluster_estimate_ref(particles, weights, n, ox, oy, bin_xy, bin_th, nbx, nby
     q = p[sel]
     mx, my = np.average(q[:, 0], weights=ws), np.average(q[:, 1], weights=ws)
     mt = np.arctan2(np.sum(ws * np.sin(q[:, 2])), np.sum(ws * np.cos(q[:, 2])))
-    d = np.stack([q[:, 0] - mx, q[:, 1] - my, (q[:, 2] - mt + np.pi) % (2 * np.pi) - np.pi], axis=1)
+    d = np.stack([q[:, 0] - mx, q[:, 1] - my, angle_wrap_ref(q[:, 2] - mt)], axis=1)
     cov = (d * ws[:, None]).T @ d / ws.sum()
     return np.array([mx, my, mt]), cov, np.sort(np.array(list(mass.values()))), comps[best]

@@ -22,6 +22,7 @@ from geometry_msgs.msg import PoseArray, PoseWithCovarianceStamped
 from haql_core.occupancy_map import MapFormatError, load_map
 from haql_ros.intake import take_queued
 from haql_core.params import Param, ParamError, build_config
+from haql_core.robot import SONAR_MOUNTS
 from haql_ros.node_main import UsageError, main_wrapper
 from haql_ros.params import declare_config
 from haql_ros.qos import LATCHED, RELIABLE, SENSOR
@@ -37,9 +38,8 @@ from .core import LocalizationError, MclConfig, MonteCarloLocalization, mcl_para
 
 __all__ = ["MclNode", "main"]
 
-# Pioneer 2DX front sonar ring (ARIA p2dx.p), left to right: x, y of each transducer in base_link
-P2DX_MOUNT_XY = [0.069, 0.136, 0.114, 0.119, 0.148, 0.078, 0.166, 0.027,
-                 0.166, -0.027, 0.148, -0.078, 0.114, -0.119, 0.069, -0.136]
+P2DX_MOUNT_XY = [float(v) for v in SONAR_MOUNTS[:, :2].ravel()]
+"""x0, y0, x1, y1, ... of the Pioneer 2DX sonars in base_link (:data:`haql_core.robot.SONAR_MOUNTS`)."""
 
 NODE_PARAMETERS = {
     "map_yaml": Param("", "map_server yaml of the map; empty = take the map from the 'map' topic (transient local)"),
