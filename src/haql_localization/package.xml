@@ -8,6 +8,7 @@
   <license>Apache-2.0</license>
 
   <exec_depend>haql_core</exec_depend>
+  <exec_depend>haql_ros</exec_depend>
   <exec_depend>haql_msgs</exec_depend>
   <exec_depend>haql_ros</exec_depend>
   <exec_depend>haql_sim</exec_depend>  <!-- haql-mcl-bench drives the simulator core -->
