@@ -18,6 +18,7 @@ import sys
 import time
 from pathlib import Path
 
+from haql_core.backend import add_backend_arguments, check_backend_arguments, report_failures
 from haql_core.session import LearnerParams
 
 from . import outputs, report, runner
@@ -106,6 +107,7 @@ def _add_arguments(p: argparse.ArgumentParser) -> None:
         f"{','.join(VARIANTS_6_2_3)} or 'none' (default: all)",
     )
     p.add_argument("--no-progress", action="store_true", help="no progress bar")
+    add_backend_arguments(p)
 
 
 def add_subparser(subparsers) -> argparse.ArgumentParser:
@@ -183,6 +185,10 @@ def _jsonable(x):
 def run(args: argparse.Namespace) -> int:
     """Run ``reproduce`` with parsed arguments; returns the exit code (2 for bad settings, 130 on Ctrl-C)."""
     names = list(EXPERIMENTS) if args.experiment == "all" else [args.experiment]
+    bad_backend = check_backend_arguments(args)
+    if bad_backend:
+        print(f"error: {bad_backend}", file=sys.stderr)
+        return 2
     if args.sessions < 2:
         print("error: --sessions must be >= 2 (the t-test needs two sessions per algorithm)", file=sys.stderr)
         return 2
@@ -256,7 +262,13 @@ def run(args: argparse.Namespace) -> int:
         (d / "config.json").write_text(json.dumps(exp_cfg, indent=2))
     workers = args.workers or os.cpu_count() or 1
     try:
-        timing = runner.run_tasks(tasks, workers=workers, progress=not args.no_progress)
+        timing = runner.run_tasks(tasks, workers=workers, progress=not args.no_progress,
+                                  backend=getattr(args, "backend", "local"), ray_address=getattr(args, "ray_address", None))
+    except runner.SessionsFailed as exc:
+        report_failures("haql-grid reproduce", exc.failures)
+        print(f"error: {len(exc.failures)} of {len(tasks)} sessions failed (named above); the others are stored in "
+              f"{out}; rerun the same command to retry them", file=sys.stderr)
+        return 1
     except KeyboardInterrupt:
         done = len(tasks) - len(runner.pending_tasks(tasks))
         print(
@@ -264,7 +276,7 @@ def run(args: argparse.Namespace) -> int:
             file=sys.stderr,
         )
         return 130
-    timing["workers"] = workers
+    timing["workers"] = int(timing.get("ray_cpus", workers))  # Ray: the CPUs that took tasks
     settings["timing"] = timing
     (out / "config.json").write_text(json.dumps(settings, indent=2))
     t0 = time.perf_counter()

@@ -10,7 +10,9 @@
   where it stopped and gives identical results; a file with a different key is an error (other settings
   were used in that directory).
 * **Parallelism**: a ``multiprocessing`` pool (default: all cores) with a tqdm progress bar; longest
-  sessions are started first.
+  sessions are started first. ``backend="ray"`` runs each session as a Ray task instead
+  (:mod:`haql_core.backend`): the task computes the session (:func:`compute`) and the driver stores it, so the
+  files equal a local run's; a failed session is named in :class:`SessionsFailed` after the others finished.
 """
 
 from __future__ import annotations
@@ -32,13 +34,22 @@ from haql_core.cli_errors import die_with_parent
 
 from .protocols import Config, ExperimentSpec, SessionRecord, run_session
 
-__all__ = ["ResultsMismatch", "SessionTask", "load_sessions", "plan_tasks", "run_tasks", "session_seed"]
+__all__ = ["ResultsMismatch", "SessionTask", "SessionsFailed", "compute", "load_sessions", "plan_tasks", "run_tasks", "session_seed"]
 
 FORMAT_VERSION = 1
 
 
 class ResultsMismatch(RuntimeError):
     """A stored session was produced with other settings than the ones requested."""
+
+
+class SessionsFailed(RuntimeError):
+    """Sessions that failed on the Ray backend (``failures``: :class:`haql_core.backend.TaskFailure`); the
+    other sessions are stored."""
+
+    def __init__(self, failures):
+        self.failures = list(failures)
+        super().__init__(f"{len(self.failures)} session(s) failed: " + ", ".join(f.name for f in self.failures))
 
 
 def session_seed(root_seed: int, experiment_index: int, seed_index: int, session: int) -> np.random.SeedSequence:
@@ -161,13 +172,23 @@ def _save(task: SessionTask, rec: SessionRecord, seconds: float) -> None:
     os.replace(tmp, path)
 
 
-def execute(task: SessionTask) -> tuple[str, int, float]:
-    """Run one session and store it. Returns (path, total steps, seconds)."""
+def compute(task: SessionTask) -> tuple[SessionRecord, float]:
+    """Run one session without storing it. Returns (record, seconds)."""
     t0 = time.perf_counter()
     rec = run_session(task.config.protocol, task.algorithm, task.config.params, task.seed)
-    dt = time.perf_counter() - t0
+    return rec, time.perf_counter() - t0
+
+
+def execute(task: SessionTask) -> tuple[str, int, float]:
+    """Run one session and store it. Returns (path, total steps, seconds)."""
+    rec, dt = compute(task)
     _save(task, rec, dt)
     return task.path, int(rec.steps.sum()), dt
+
+
+def task_name(task: SessionTask) -> str:
+    """``6.2.1 room_3 haql session 7``: how a session is named in messages."""
+    return f"{task.experiment} {task.config.name} {task.algorithm} session {task.index}"
 
 
 def _worker_init() -> None:
@@ -194,13 +215,17 @@ def pending_tasks(tasks: list[SessionTask]) -> list[SessionTask]:
     return todo
 
 
-def run_tasks(tasks: list[SessionTask], workers: int = 0, progress: bool = True) -> dict:
+def run_tasks(tasks: list[SessionTask], workers: int = 0, progress: bool = True, backend: str = "local",
+              ray_address: str | None = None) -> dict:
     """Run the tasks without a stored result, in parallel, storing each as it finishes.
 
     Args:
         tasks: from :func:`plan_tasks`.
-        workers: worker processes (0 = all cores; 1 = run in this process).
+        workers: worker processes (0 = all cores; 1 = run in this process); with ``backend="ray"`` the CPUs of
+            the local Ray instance (not used with ``ray_address``).
         progress: show a tqdm progress bar.
+        backend: ``"local"`` (process pool) or ``"ray"`` (one Ray task per session, :mod:`haql_core.backend`).
+        ray_address: a running Ray cluster (``"auto"``, ``HOST:PORT``); None starts a local instance.
 
     Returns:
         dict with ``ran`` (sessions run now), ``skipped`` (already stored), ``steps`` (actions executed
@@ -208,10 +233,13 @@ def run_tasks(tasks: list[SessionTask], workers: int = 0, progress: bool = True)
 
     Raises:
         KeyboardInterrupt: after terminating the workers; finished sessions stay stored.
+        SessionsFailed: (Ray backend) after every other session finished and was stored.
     """
     todo = pending_tasks(tasks)
     todo.sort(key=lambda t: -t.cost)  # stable: same-cost tasks keep the plan order
     workers = workers or os.cpu_count() or 1
+    if backend == "ray":
+        return _run_ray(tasks, todo, workers, progress, ray_address)
     t0 = time.perf_counter()
     total_steps = 0
     bar = tqdm(total=len(todo), unit="session", disable=not progress or not todo, dynamic_ncols=True)
@@ -240,6 +268,47 @@ def run_tasks(tasks: list[SessionTask], workers: int = 0, progress: bool = True)
         "steps": total_steps,
         "seconds": time.perf_counter() - t0,
     }
+
+
+def _run_ray(tasks: list[SessionTask], todo: list[SessionTask], workers: int, progress: bool,
+             address: str | None) -> dict:
+    """:func:`run_tasks` on Ray: the tasks compute, this process stores (see :mod:`haql_core.backend`)."""
+    from haql_core.backend import TaskFailure, ray_imap, ray_session
+
+    t0 = time.perf_counter()
+    total_steps = 0
+    failures = []
+    info = None
+    if todo:
+        with ray_session(address, workers) as info:
+            t_start = time.perf_counter()
+            bar = tqdm(total=len(todo), unit="session", disable=not progress or not sys.stderr.isatty(),
+                       dynamic_ncols=True)
+            try:
+                for task, res in ray_imap(compute, todo, name=task_name):
+                    if isinstance(res, TaskFailure):
+                        failures.append(res)
+                    else:
+                        rec, dt = res
+                        _save(task, rec, dt)
+                        total_steps += int(rec.steps.sum())
+                    bar.update()
+            finally:
+                bar.close()
+            t_sessions = time.perf_counter() - t_start
+    out = {
+        "ran": len(todo) - len(failures),
+        "skipped": len(tasks) - len(todo),
+        "steps": total_steps,
+        "seconds": time.perf_counter() - t0,
+        "backend": "ray",
+    }
+    if info is not None:
+        out.update(ray_address=info.address, ray_cpus=info.cpus, ray_nodes=info.nodes,
+                   ray_startup_seconds=info.startup_seconds, ray_session_seconds=t_sessions)
+    if failures:
+        raise SessionsFailed(failures)
+    return out
 
 
 def load_sessions(spec: ExperimentSpec, out: Path) -> dict:

@@ -27,6 +27,8 @@ from multiprocessing import get_context
 from pathlib import Path
 
 import numpy as np
+from haql_core.backend import (TaskFailure, add_backend_arguments, check_backend_arguments, ray_imap, ray_session,
+                               report_failures)
 from haql_core.cli_errors import cli_main, die_with_parent
 
 from ..core.learner import LearnerConfig
@@ -35,7 +37,7 @@ from ..core.results import write_session
 from ..core.session import run_session, session_seeds
 from ..core.simulated import make_environment, particle_bounds
 
-__all__ = ["main", "run_one_session"]
+__all__ = ["compute_session", "main", "run_one_session", "store_session"]
 
 
 class UsageError(Exception):
@@ -47,6 +49,30 @@ def run_one_session(task: dict) -> dict:
 
     ``task`` keys: root, algorithm, session, seed, env, particles, map_yaml, learner (LearnerConfig fields),
     record_paths.
+    """
+    payload = compute_session(task)
+    return store_session(task, payload)
+
+
+def store_session(task: dict, payload: dict) -> dict:
+    """Write a :func:`compute_session` result under ``task["root"]`` (if set); returns the summary dict."""
+    res, meta = payload["result"], payload["meta"]
+    if task.get("root"):
+        write_session(Path(task["root"]), payload["algorithm"], payload["session"], res, meta)
+    return {"algorithm": payload["algorithm"], "session": payload["session"], "steps": res.steps.tolist(),
+            "wall_seconds": meta["wall_seconds"]}
+
+
+def session_name(task: dict) -> str:
+    """``haql session 7``: how a session is named in messages."""
+    return f"{task['algorithm']} session {task['session']}"
+
+
+def compute_session(task: dict) -> dict:
+    """Run one session described by ``task`` (see :func:`run_one_session`) without writing anything.
+
+    Returns ``{"algorithm", "session", "result": SessionResult (without the final learner), "meta"}``: what
+    :func:`store_session` writes (the Ray backend runs this in its tasks and stores on the driver).
     """
     alg, k, seed = task["algorithm"], int(task["session"]), int(task["seed"])
     lss, sim_seed, mcl_seed = session_seeds(seed, k)
@@ -64,9 +90,8 @@ def run_one_session(task: dict) -> dict:
     meta = {"seed": seed, "sim_seed": sim_seed, "mcl_seed": mcl_seed, "env": task["env"],
             "particles": task.get("particles"), "learner": asdict(cfg), "sim": task.get("sim", {}),
             "wall_seconds": wall}
-    if task.get("root"):
-        write_session(Path(task["root"]), alg, k, res, meta)
-    return {"algorithm": alg, "session": k, "steps": res.steps.tolist(), "wall_seconds": wall}
+    res.learner = None  # not stored; Q tables need not travel back from a Ray worker
+    return {"algorithm": alg, "session": k, "result": res, "meta": meta}
 
 
 def _versions() -> dict:
@@ -148,6 +173,7 @@ def _parser() -> argparse.ArgumentParser:
     b.add_argument("--workers", type=int, default=os.cpu_count() or 1, help="parallel processes")
     b.add_argument("--out", default="results/robot", help="results directory")
     b.add_argument("--no-analysis", action="store_true", help="skip the analysis at the end")
+    add_backend_arguments(b)
     _learner_args(b)
     return p
 
@@ -220,6 +246,9 @@ def _cmd_reproduce(a) -> int:
         raise UsageError(f"--algorithms: unknown algorithm(s) {', '.join(bad) or '(none)'}")
     if a.sessions < 1 or a.workers < 1:
         raise UsageError("--sessions and --workers must be >= 1")
+    bad_backend = check_backend_arguments(a)
+    if bad_backend:
+        raise UsageError(bad_backend)
     learner = _learner_dict(a)
     _check_map(a.map)
     if a.particles < 1:
@@ -239,11 +268,21 @@ def _cmd_reproduce(a) -> int:
               "particles": a.particles, "map_yaml": a.map, "learner": learner, "sim": _sim_dict(a)}
              for k in range(a.sessions) for alg in algs]
     todo = [t for t in tasks if not session_done(root, t["algorithm"], t["session"], _expected_meta(t))]
-    print(f"{len(tasks) - len(todo)} of {len(tasks)} sessions already done in {root}; running {len(todo)} "
-          f"on {a.workers} worker(s)")
+    where = f"on {a.workers} worker(s)" if a.backend == "local" else \
+        f"as Ray tasks ({a.ray_address or f'local instance, {a.workers} CPUs'})"
+    print(f"{len(tasks) - len(todo)} of {len(tasks)} sessions already done in {root}; running {len(todo)} {where}")
     t0 = time.perf_counter()
     actions = 0
-    if todo:
+    failed_file = root / "failed_sessions.json"
+    if todo and a.backend == "ray":
+        actions, failures = _reproduce_on_ray(todo, a)
+        wall = time.perf_counter() - t0
+        if failures:
+            report_failures("haql-robot", failures)
+            failed_file.write_text(json.dumps([f.__dict__ for f in failures], indent=1))
+            raise SessionsFailed(f"{len(failures)} of {len(tasks)} sessions failed (named above, listed in "
+                                 f"{failed_file}); the others are stored, rerun the same command to retry them")
+    elif todo:
         bar = tqdm(total=len(todo), unit="session", desc="sessions", disable=not sys.stderr.isatty())
         if a.workers == 1:
             it = map(run_one_session, todo)
@@ -262,6 +301,8 @@ def _cmd_reproduce(a) -> int:
                 pool.terminate()
                 pool.join()
     wall = time.perf_counter() - t0
+    if failed_file.exists():
+        failed_file.unlink()  # every session is stored now
     print(f"done: {actions} actions in {wall:.0f} s ({actions / max(wall, 1e-9):.0f} actions/s over all workers)")
     if not a.no_analysis:
         from .analysis import analyze_path
@@ -269,6 +310,34 @@ def _cmd_reproduce(a) -> int:
         report = analyze_path(root, root / "report")
         print(f"report: {report}")
     return 0
+
+
+class SessionsFailed(Exception):
+    """Sessions failed on the Ray backend (named on stderr); exit code 1."""
+
+
+def _reproduce_on_ray(todo: list[dict], a) -> tuple[int, list[TaskFailure]]:
+    """Run the sessions as Ray tasks, storing each result here; returns (actions, failures)."""
+    from tqdm import tqdm
+
+    actions, failures = 0, []
+    with ray_session(a.ray_address, a.workers) as info:
+        print(f"ray: {info.cpus:g} CPUs on {info.nodes} node(s), connected in {info.startup_seconds:.1f} s",
+              flush=True)
+        bar = tqdm(total=len(todo), unit="session", desc="sessions", disable=not sys.stderr.isatty())
+        try:
+            for task, res in ray_imap(compute_session, todo, name=session_name):
+                if isinstance(res, TaskFailure):
+                    failures.append(res)
+                    bar.set_postfix_str(f"{res.name}: failed")
+                else:
+                    out = store_session(task, res)
+                    actions += sum(out["steps"])
+                    bar.set_postfix_str(f"{out['algorithm']}#{out['session']}: {sum(out['steps'])} steps")
+                bar.update()
+        finally:
+            bar.close()
+    return actions, failures
 
 
 def _raise_interrupt(*_):
@@ -287,6 +356,9 @@ def main(argv=None) -> int:
     except UsageError as exc:
         print(f"haql-robot: error: {exc}", file=sys.stderr)
         return 2
+    except SessionsFailed as exc:
+        print(f"haql-robot: error: {exc}", file=sys.stderr)
+        return 1
     except ValueError as exc:
         print(f"haql-robot: error: {exc}", file=sys.stderr)
         return 2
