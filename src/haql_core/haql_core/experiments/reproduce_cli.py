@@ -263,7 +263,8 @@ def run(args: argparse.Namespace) -> int:
     workers = args.workers or os.cpu_count() or 1
     try:
         timing = runner.run_tasks(tasks, workers=workers, progress=not args.no_progress,
-                                  backend=getattr(args, "backend", "local"), ray_address=getattr(args, "ray_address", None))
+                                  backend=getattr(args, "backend", "local"),
+                                  ray_address=getattr(args, "ray_address", None))
     except runner.SessionsFailed as exc:
         report_failures("haql-grid reproduce", exc.failures)
         print(f"error: {len(exc.failures)} of {len(tasks)} sessions failed (named above); the others are stored in "

@@ -34,7 +34,8 @@ from haql_core.cli_errors import die_with_parent
 
 from .protocols import Config, ExperimentSpec, SessionRecord, run_session
 
-__all__ = ["ResultsMismatch", "SessionTask", "SessionsFailed", "compute", "load_sessions", "plan_tasks", "run_tasks", "session_seed"]
+__all__ = ["ResultsMismatch", "SessionTask", "SessionsFailed", "compute", "load_sessions", "plan_tasks", "run_tasks",
+           "session_seed", "task_name"]
 
 FORMAT_VERSION = 1
 
@@ -44,8 +45,10 @@ class ResultsMismatch(RuntimeError):
 
 
 class SessionsFailed(RuntimeError):
-    """Sessions that failed on the Ray backend (``failures``: :class:`haql_core.backend.TaskFailure`); the
-    other sessions are stored."""
+    """Sessions that failed on the Ray backend; the other sessions are stored.
+
+    ``failures``: the :class:`haql_core.backend.TaskFailure` of each failed session.
+    """
 
     def __init__(self, failures):
         self.failures = list(failures)
