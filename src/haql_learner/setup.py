@@ -29,6 +29,7 @@ setup(
             "haql-analyze = haql_learner.cli.analysis:entry",
             "haql-main = haql_learner.cli.main_job:main",
             "haql-robot-bench = haql_learner.cli.bench:main",
+            "haql-sweep = haql_learner.cli.sweep:entry",
         ],
     },
 )

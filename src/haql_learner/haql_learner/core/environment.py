@@ -106,6 +106,16 @@ class IdealizedRobot:
         self.pose = (x, y, th)
         return self._obs(False)
 
+    def get_state(self) -> dict:
+        """State to continue from at an episode boundary (a checkpoint): the start-pose stream, pose and clock."""
+        return {"rng": self.rng.bit_generator.state, "pose": list(self.pose), "stamp_ns": self.stamp_ns}
+
+    def set_state(self, state: dict) -> None:
+        """Restore :meth:`get_state` (the next call must be :meth:`reset`)."""
+        self.rng.bit_generator.state = state["rng"]
+        self.pose = tuple(float(v) for v in state["pose"])
+        self.stamp_ns = int(state["stamp_ns"])
+
     def set_pose(self, x: float, y: float, theta: float) -> Observation:
         """Place the robot at a given pose (e.g. the Fig 24 start in the bottom-left cell)."""
         if self.collides(x, y):
