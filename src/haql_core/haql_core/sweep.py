@@ -168,16 +168,26 @@ def check_settings(out: Path, settings: dict) -> None:
             old = json.loads(path.read_text())
         except ValueError:
             raise SweepError(f"{path}: unreadable; delete it (or the whole --out) or use another --out") from None
-        keys = sorted(set(old.get("settings", {})) | set(settings))
-        diff = [k for k in keys if old.get("settings", {}).get(k) != settings.get(k)]
+        a, b = _flat(old.get("settings", {})), _flat(settings)
+        diff = [k for k in sorted(set(a) | set(b)) if a.get(k) != b.get(k)]
         if diff:
-            shown = ", ".join(f"{k} (stored {old.get('settings', {}).get(k)!r}, now {settings.get(k)!r})" for k in diff)
+            shown = ", ".join(f"{k} (stored {a.get(k)!r}, now {b.get(k)!r})" for k in diff)
             raise SweepError(f"{path}: existing sweep was made with other settings: {shown}; use another --out")
         return
     Path(out).mkdir(parents=True, exist_ok=True)
     tmp = path.with_name("sweep.json.tmp")
     tmp.write_text(json.dumps({"settings": settings}, indent=1))
     tmp.replace(path)
+
+
+def _flat(d: dict, prefix: str = "") -> dict:
+    out = {}
+    for k, v in d.items():
+        if isinstance(v, dict):
+            out.update(_flat(v, f"{prefix}{k}."))
+        else:
+            out[f"{prefix}{k}"] = v
+    return out
 
 
 # --------------------------------------------------------------------------------------------- Tune
@@ -204,6 +214,7 @@ def _progress_callback():
             return {}
 
         def _bump(self, trial, failed: bool) -> None:
+            _PROGRESS["now"] = _PROGRESS.get("now", 0) + 1
             bar = _PROGRESS.get("bar")
             if bar is not None:
                 if failed:
@@ -273,6 +284,7 @@ def run_sweep(adapter: Adapter, trials: list[dict], *, retry_failed: bool = Fals
             grid = tuner.fit()
         finally:
             bar.close()
+            timing["trials_run_now"] = _PROGRESS.get("now", 0)
             _PROGRESS.clear()
         timing["tune_seconds"] = time.perf_counter() - t2
         results = {}

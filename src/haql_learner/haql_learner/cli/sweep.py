@@ -379,7 +379,7 @@ def run(a) -> int:
         print(f"{PROG}: error: trial {point_id(r['trial']['point'])} session {r['trial']['session']} failed: "
               f"{r['error']}", file=sys.stderr)
     timing.update(trials=len(trials), ok=len(results) - len(failed) - len(unfinished), failed=len(failed),
-                  unfinished=len(unfinished), sessions_run=sum(r.get("sessions_run", 0) for r in results))
+                  unfinished=len(unfinished))
     with open(out / "runs.jsonl", "a") as f:
         f.write(json.dumps({"started_utc": time.strftime("%Y-%m-%dT%H:%M:%SZ", time.gmtime()),
                             "argv": sys.argv[1:], **timing}) + "\n")
@@ -388,7 +388,7 @@ def run(a) -> int:
               f" episodes {s['episodes']}: {s['mean_steps']:10.1f} steps  "
               f"[{s['ci_low']:.1f}, {s['ci_high']:.1f}]  n={s['sessions']}")
     print(f"{PROG}: {timing['ok']} of {len(trials)} trials done ({timing['failed']} failed, "
-          f"{timing['unfinished']} unfinished; {timing['sessions_run']} sessions run now) in "
+          f"{timing['unfinished']} unfinished; {timing['trials_run_now']} trials run now) in "
           f"{timing['seconds']:.0f} s (Ray start {timing['ray_startup_seconds']:.1f} s, shared "
           f"{timing['prepare_seconds']:.0f} s, trials {timing['tune_seconds']:.0f} s on {timing['ray_cpus']:g} CPUs); "
           f"table {files[0]}, figures {', '.join(str(f) for f in figs)}")
