@@ -19,7 +19,7 @@ from pathlib import Path
 import numpy as np
 
 from haql_core.session import LearnerParams
-from haql_core.sweep import Adapter, SweepError, SweepParam, parse_params, point_id
+from haql_core.sweep import Adapter, SweepError, SweepParam, parse_params, point_id, points
 
 from . import outputs, report, runner
 from .protocols import EXPERIMENTS, experiment_specs
@@ -110,10 +110,15 @@ def grid_adapter(a) -> tuple[GridSweep, dict, dict]:
                 "seed": a.seed, "base": base, "variants": list(a.variants)}
     adapter = GridSweep(kind=f"grid {a.experiment}", out=str(Path(a.out).resolve()), settings=settings,
                         experiment=a.experiment)
-    try:
-        adapter.specs({})
-    except ValueError as exc:
-        raise SweepError(str(exc)) from None
+    errors = []
+    for pt in points(params):  # a combination that fails is a failed trial; no valid point at all is a usage error
+        try:
+            adapter.specs(pt)
+            break
+        except ValueError as exc:
+            errors.append(f"{point_id(pt)}: {exc}")
+    else:
+        raise SweepError(f"no valid point in the sweep ({'; '.join(errors[:3])})")
     return adapter, params, settings
 
 
