@@ -184,7 +184,7 @@ def test_reproduce_through_ray_address_of_a_started_cluster(tmp_path):
     temp = Path(f"/tmp/haql-ray-{os.getpid()}")  # Ray's socket paths must stay short
     head = subprocess.Popen(
         [str(ray_bin), "start", "--head", "--block", f"--port={port}", "--num-cpus=1", "--include-dashboard=false",
-         f"--ray-client-server-port={_free_port()}", f"--temp-dir={temp}", "--disable-usage-stats"],
+         f"--temp-dir={temp}", "--disable-usage-stats"],
         stdout=subprocess.PIPE, stderr=subprocess.STDOUT, start_new_session=True)
     try:
         deadline = time.time() + 90

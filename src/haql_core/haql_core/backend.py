@@ -147,7 +147,7 @@ def ray_imap(fn: Callable[[Any], Any], tasks: Iterable[Any], *, name: Callable[[
         pending[remote.remote(t)] = t
     try:
         while pending:
-            ready, _ = ray.wait(list(pending), num_returns=1)
+            ready, _ = ray.wait(list(pending), num_returns=1, timeout=0.5)  # timeout: Ctrl-C gets through
             for ref in ready:
                 task = pending.pop(ref)
                 try:

@@ -201,36 +201,6 @@ def _trainable(config: dict, adapter: Adapter) -> None:
                  "sessions_run": int(res.get("sessions_run", 0)), "done": True})
 
 
-_PROGRESS: dict = {}  # the running sweep's bar (module state: Tune pickles its callbacks into the experiment state)
-
-
-def _progress_callback():
-    from ray import tune
-
-    class Progress(tune.Callback):
-        """tqdm bar of trials done and failed, with ETA (quiet when stderr is not a terminal)."""
-
-        def __getstate__(self):
-            return {}
-
-        def _bump(self, trial, failed: bool) -> None:
-            _PROGRESS["now"] = _PROGRESS.get("now", 0) + 1
-            bar = _PROGRESS.get("bar")
-            if bar is not None:
-                if failed:
-                    _PROGRESS["failed"] = _PROGRESS.get("failed", 0) + 1
-                bar.set_postfix_str(f"{_PROGRESS.get('failed', 0)} failed")
-                bar.update()
-
-        def on_trial_complete(self, iteration, trials, trial, **info):
-            self._bump(trial, False)
-
-        def on_trial_error(self, iteration, trials, trial, **info):
-            self._bump(trial, True)
-
-    return Progress()
-
-
 def run_sweep(adapter: Adapter, trials: list[dict], *, retry_failed: bool = False, progress: bool = True,
               address: str | None = None, workers: int = 0) -> tuple[list[dict], dict]:
     """Run (or resume) the trials on Ray Tune; returns (results, timing).
@@ -265,8 +235,10 @@ def run_sweep(adapter: Adapter, trials: list[dict], *, retry_failed: bool = Fals
             done_before = state
         bar = tqdm(total=len(trials), initial=done_before, unit="trial", desc=f"{adapter.kind} sweep",
                    disable=not progress or not sys.stderr.isatty(), dynamic_ncols=True)
-        _PROGRESS.clear()
-        _PROGRESS["bar"] = bar
+        from haql_core._tune_progress import PROGRESS, Progress
+
+        PROGRESS.clear()
+        PROGRESS["bar"] = bar
         t2 = time.perf_counter()
         try:
             if restoring:
@@ -279,13 +251,13 @@ def run_sweep(adapter: Adapter, trials: list[dict], *, retry_failed: bool = Fals
                     tune_config=tune.TuneConfig(reuse_actors=True),
                     run_config=tune.RunConfig(name="tune", storage_path=str(out), verbose=0,
                                               failure_config=tune.FailureConfig(max_failures=1),
-                                              callbacks=[_progress_callback()]),
+                                              callbacks=[Progress()]),
                 )
             grid = tuner.fit()
         finally:
             bar.close()
-            timing["trials_run_now"] = _PROGRESS.get("now", 0)
-            _PROGRESS.clear()
+            timing["trials_run_now"] = PROGRESS.get("now", 0)
+            PROGRESS.clear()
         timing["tune_seconds"] = time.perf_counter() - t2
         results = {}
         for r in grid:
