@@ -330,8 +330,11 @@ def write_table(out: Path, rows: list[dict]) -> list[Path]:
 
 
 def summarize(adapter: Adapter, results: list[dict], names: list[str], confidence: float = 0.95) -> list[dict]:
-    """Per point x configuration x algorithm: mean over sessions of each session's mean steps in the
-    episodes that matter, with a t confidence interval; sessions done and failed."""
+    """Per point x configuration x algorithm: the mean steps in the episodes that matter.
+
+    The mean over sessions of each session's mean over those episodes, with a t confidence interval, and the
+    sessions whose trial failed.
+    """
     from haql_core.stats import describe
 
     groups: dict = {}
@@ -361,8 +364,10 @@ def summarize(adapter: Adapter, results: list[dict], names: list[str], confidenc
 
 def write_figures(out: Path, summary: list[dict], names: list[str], kind: str, sessions: int,
                   confidence: float = 0.95) -> list[Path]:
-    """``fig_<param>.png`` per swept parameter: mean steps in the episodes that matter vs the parameter,
-    one line per algorithm (and per combination of the other swept parameters), 95 % t intervals."""
+    """``fig_<param>.png`` per swept parameter: mean steps in the episodes that matter vs the parameter.
+
+    One line per algorithm (and per combination of the other swept parameters), 95 % t intervals.
+    """
     import matplotlib
 
     matplotlib.use("Agg")

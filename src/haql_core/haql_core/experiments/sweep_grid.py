@@ -82,6 +82,7 @@ class GridSweep(Adapter):
         return first, proto.episodes
 
     def trial(self, trial: dict) -> dict:
+        """Every configuration and algorithm of one session at one point (stored sessions are reused)."""
         point, k = trial["point"], int(trial["session"])
         root = Path(self.out) / "points" / point_id(point)
         tasks = [t for t in runner.plan_tasks(self.specs(point), self.settings["seed"], root) if t.index == k]

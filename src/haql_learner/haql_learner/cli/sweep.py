@@ -110,6 +110,7 @@ class RobotSweep(Adapter):
 
     @property
     def heuristic_only(self) -> bool:
+        """Every swept parameter acts only from the acceleration episode on."""
         return all(n in HEURISTIC_ONLY for n in self.names)
 
     def _task(self, point: dict, algorithm: str, k: int, root: Path | None) -> dict:
@@ -169,6 +170,7 @@ class RobotSweep(Adapter):
             bar.close()
 
     def trial(self, trial: dict) -> dict:
+        """Every algorithm of one session at one point (branched, shared or whole; stored sessions reused)."""
         point, k = trial["point"], int(trial["session"])
         out = Path(self.out)
         root = out / "points" / point_id(point)
