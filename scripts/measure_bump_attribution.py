@@ -18,7 +18,7 @@ import math
 import numpy as np
 from tqdm import tqdm
 
-from haql_learner.core.session import session_seeds
+from haql_learner.core.session import robot_session_seeds
 from haql_core.robot import MacroAction
 from haql_learner.core.heuristic import NO_ACTION, build_robot_heuristic
 from haql_learner.core.learner import LearnerConfig
@@ -34,7 +34,7 @@ class _Stop(Exception):
 
 def one_session(seed: int, session: int, max_offset: float) -> dict:
     space, goal = StateSpace(), GoalRegion()
-    lss, sim_seed, mcl_seed = session_seeds(seed, session)
+    lss, sim_seed, mcl_seed = robot_session_seeds(seed, session)
     env = SimulatedRobot(SimulatedRobotConfig(sim_seed=sim_seed, mcl_seed=mcl_seed))
     cfg = LearnerConfig(algorithm="haql", episodes=4)
     bumps, prev = [], {}

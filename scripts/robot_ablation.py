@@ -29,7 +29,7 @@ from multiprocessing import get_context
 from pathlib import Path
 
 import numpy as np
-from haql_learner.core.session import session_seeds
+from haql_learner.core.session import robot_session_seeds
 from haql_learner.core.simulated import make_environment
 from haql_learner.core.learner import LearnerConfig
 from haql_learner.core.metrics import RunData, optimum_rows
@@ -57,7 +57,7 @@ DEFAULT = "8-connected, wall, contact (default)"
 def run_task(task: dict) -> list[dict]:
     """One session and one stop rule: episodes 1-4 once, then every variant of that rule from the checkpoint."""
     k, seed, rule, particles = task["session"], task["seed"], task["rule"], task["particles"]
-    lss, sim_seed, mcl_seed = session_seeds(seed, k)
+    lss, sim_seed, mcl_seed = robot_session_seeds(seed, k)
     rows = []
     with tempfile.TemporaryDirectory() as tmp:
         prefix = Path(tmp) / "prefix.npz"

@@ -151,3 +151,38 @@ def test_bag_report_has_the_optimum_and_the_ratio(tmp_path):
     assert "optimal_steps" in csv_text.splitlines()[0]
     no_opt = analyze_path(bag, tmp_path / "rep2", optimum=False).read_text()
     assert "against the optimum" not in no_opt
+
+
+def test_figures_take_the_grid_and_goal_from_the_run_not_the_paper(tmp_path):
+    """A 5 m run on 0.25 m cells (e.g. the demo room): arrows, limits and goal come from the run's own geometry."""
+    import matplotlib.pyplot as plt
+    import numpy as np
+
+    from haql_learner.core import figures
+    from haql_learner.core.metrics import RunData
+
+    direction = np.full((20, 20), np.nan)
+    direction[3, 4] = 0.0
+    data = RunData(heuristics={("haql", 0): (direction, np.zeros((20, 20), int), np.ones((20, 20), bool))},
+                   visits={("haql", 0): np.ones((20, 20), int)}, grid=(0.25, 0.0, 0.0),
+                   settings={"goal": (4.25, 4.75, 4.25, 4.75)})
+    assert figures._extent((20, 20), data) == (0.0, 5.0, 0.0, 5.0)
+    assert figures._arena_extent(data) == (0.0, 5.0, 0.0, 5.0)  # no map: the state grid, not the 10 m arena
+    saved = []
+    real_savefig = plt.Figure.savefig
+
+    def keep(fig, *args, **kwargs):
+        saved.append(fig)
+        return real_savefig(fig, *args, **kwargs)
+
+    plt.Figure.savefig = keep
+    try:
+        assert figures.fig22_heuristic(data, tmp_path / "f22.png") is not None
+    finally:
+        plt.Figure.savefig = real_savefig
+    ax = saved[0].axes[0]
+    assert ax.get_xlim() == (0.0, 5.0) and ax.get_ylim() == (0.0, 5.0)
+    quiver = next(c for c in ax.collections if type(c).__name__ == "Quiver")
+    assert np.allclose(quiver.get_offsets(), [[4 * 0.25 + 0.125, 3 * 0.25 + 0.125]])  # cell (4, 3) centre
+    goal = next(p for p in ax.patches if p.get_edgecolor()[0] == 1.0)
+    assert goal.get_xy() == (4.25, 4.25)

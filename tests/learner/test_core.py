@@ -294,10 +294,10 @@ def test_particles_option_below_the_kld_minimum_lowers_the_minimum():
 def test_session_branches_after_the_heuristic_is_built(tmp_path):
     """A checkpoint at the end of episode 4 (simulator streams included) continues exactly as an uninterrupted
     session, and with other heuristic settings branches from the same episodes 1-4 (scripts/robot_ablation.py)."""
-    from haql_learner.core.session import session_seeds
+    from haql_learner.core.session import robot_session_seeds
     from haql_learner.core.simulated import make_environment
 
-    lss, sim_seed, mcl_seed = session_seeds(0, 2)
+    lss, sim_seed, mcl_seed = robot_session_seeds(0, 2)
     cfg = LearnerConfig(algorithm="haql", episodes=6, max_steps=5000)
 
     def run(config, **kw):

@@ -17,7 +17,7 @@ from procutil import descendants, kill_child_and_finish, started
 from smallmap import GEOMETRY, write_small_map
 
 from haql_learner.core.bag import load_bag
-from haql_learner.core.session import session_seeds
+from haql_learner.core.session import robot_session_seeds
 from haql_learner.core.learner import LearnerConfig
 from haql_learner.core.metrics import steps_matrix
 from haql_learner.core.session import run_session
@@ -44,7 +44,7 @@ def _launch_cmd(tmp_path, bag, algorithms="haql,q", cap=CAP, episodes=EPISODES, 
 
 def _in_process(alg, map_yaml, localization):
     """Steps per episode and the (episode, estimate, ground truth) of every step, in-process."""
-    lss, sim_seed, mcl_seed = session_seeds(SEED, 0)
+    lss, sim_seed, mcl_seed = robot_session_seeds(SEED, 0)
     env = SimulatedRobot(SimulatedRobotConfig(sim_seed=sim_seed, mcl_seed=mcl_seed, map_yaml=str(map_yaml),
                                               particles=PARTICLES, localization=localization))
     space, goal = geometry_from_values(GEOMETRY)

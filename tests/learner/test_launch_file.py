@@ -103,11 +103,11 @@ def test_launch_file_starts_resolvable_nodes_with_declared_parameters(monkeypatc
 
 def test_launch_file_passes_the_seeds_and_particles_haql_launch_passes(monkeypatch):
     from haql_learner.cli.launcher import session_parameters
-    from haql_learner.core.session import session_seeds
+    from haql_learner.core.session import robot_session_seeds
 
     _, entities = _launch(monkeypatch, seed=7, session=3, particles=300, algorithm="q")
     params = {n.kwargs["executable"]: n.kwargs["parameters"][0] for n in entities if type(n).__name__ == "Node"}
-    _, sim_seed, mcl_seed = session_seeds(7, 3)
+    _, sim_seed, mcl_seed = robot_session_seeds(7, 3)
     assert params["simulator"]["seed"] == sim_seed and params["mcl"]["seed"] == mcl_seed
     assert params["mcl"]["max_particles"] == 300 and params["mcl"]["min_particles"] == 300  # valid below 500
     assert (params["learner"]["seed"], params["learner"]["session"], params["learner"]["algorithm"]) == (7, 3, "q")

@@ -13,11 +13,21 @@ from __future__ import annotations
 
 import numpy as np
 
-__all__ = ["MASK64", "XorShift64Star", "rng_state_from_seed"]
+__all__ = ["MASK64", "XorShift64Star", "child_seed", "rng_state_from_seed"]
 
 MASK64 = (1 << 64) - 1
 _MULT = 0x2545F4914F6CDD1D
 _INV_2_53 = 1.0 / 9007199254740992.0
+
+
+def child_seed(root: int, *key: int) -> np.random.SeedSequence:
+    """The seed of one session (or stream) of a run: ``SeedSequence(root, spawn_key=key)``.
+
+    The one seed derivation of every experiment runner: it equals ``SeedSequence(root).spawn(n)[k]`` for
+    ``key == (k,)`` (and nested spawns for longer keys), so session ``k`` gets the same numbers whatever the
+    number of sessions, workers or machines.
+    """
+    return np.random.SeedSequence(int(root), spawn_key=tuple(int(k) for k in key))
 
 
 def _splitmix64(x: int) -> int:

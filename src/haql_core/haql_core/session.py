@@ -18,7 +18,7 @@ from .gridworld import GridWorld
 from .heuristic import HeuristicPolicy, heuristic_backpropagation, heuristic_values
 from .params import check_fields, config_field, params_from_dataclass
 from .kernels import ALGO_Q, ALGO_SARSA, epsilon_threshold, run_episodes_kernel
-from .rng import rng_state_from_seed
+from .rng import child_seed, rng_state_from_seed
 from .structure import StructureRecord
 
 __all__ = [
@@ -257,8 +257,11 @@ class GridSession:
 
 
 def session_seeds(seed: int, n: int) -> list[np.random.SeedSequence]:
-    """Independent child seeds of one root seed: session i gets ``SeedSequence(seed).spawn(n)[i]``."""
-    return np.random.SeedSequence(seed).spawn(n)
+    """Seeds of ``n`` grid sessions: session i gets :func:`~haql_core.rng.child_seed` ``(seed, i)``.
+
+    (``== SeedSequence(seed).spawn(n)[i]``.)
+    """
+    return [child_seed(seed, i) for i in range(n)]
 
 
 @dataclass

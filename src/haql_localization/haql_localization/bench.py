@@ -27,7 +27,6 @@ import csv
 import dataclasses
 import json
 import math
-import platform
 import sys
 import time
 from pathlib import Path
@@ -221,18 +220,9 @@ def plot_error_curve(rows: list[dict], summary: dict, path: Path, title: str) ->
 
 
 def _versions() -> dict:
-    import numba
+    from haql_core.provenance import git_commit, versions
 
-    out = dict(python=platform.python_version(), numpy=np.__version__, numba=numba.__version__,
-               machine=platform.machine())
-    try:
-        import subprocess
-
-        out["git_commit"] = subprocess.run(["git", "rev-parse", "HEAD"], capture_output=True, text=True,
-                                           cwd=Path(__file__).resolve().parent, timeout=5).stdout.strip()
-    except (OSError, subprocess.SubprocessError):
-        out["git_commit"] = ""
-    return out
+    return {**versions(("numpy", "numba")), "git_commit": git_commit()}
 
 
 @cli_main("haql-mcl-bench")

@@ -12,13 +12,12 @@ from __future__ import annotations
 import argparse
 import json
 import os
-import platform
-import subprocess
 import sys
 import time
 from pathlib import Path
 
 from haql_core.backend import add_backend_arguments, check_backend_arguments, report_failures
+from haql_core.provenance import git_commit, versions
 from haql_core.session import LearnerParams
 
 from . import outputs, report, runner
@@ -140,43 +139,6 @@ def _command_line(args: argparse.Namespace) -> str:
     return " ".join(parts)
 
 
-def _git_commit() -> str:
-    try:
-        r = subprocess.run(
-            ["git", "rev-parse", "HEAD"],
-            cwd=Path(__file__).parent,
-            capture_output=True,
-            text=True,
-            check=False,
-            timeout=10,
-        )
-        if r.returncode == 0:
-            dirty = subprocess.run(
-                ["git", "status", "--porcelain", "--untracked-files=no"],
-                cwd=Path(__file__).parent,
-                capture_output=True,
-                text=True,
-                timeout=10,
-                check=False,
-            ).stdout.strip()
-            return r.stdout.strip() + ("-dirty" if dirty else "")
-    except (OSError, subprocess.SubprocessError):
-        pass
-    return "unknown"
-
-
-def _versions() -> dict:
-    import importlib.metadata as md
-
-    out = {"python": platform.python_version()}
-    for pkg in ("numpy", "numba", "scipy", "matplotlib", "tqdm", "haql_core"):
-        try:
-            out[pkg] = md.version(pkg)
-        except md.PackageNotFoundError:
-            out[pkg] = "not installed (source tree)" if pkg == "haql_core" else "missing"
-    return out
-
-
 def _jsonable(x):
     if isinstance(x, Path):
         return str(x)
@@ -235,8 +197,8 @@ def run(args: argparse.Namespace) -> int:
         "args": {k: _jsonable(v) for k, v in vars(args).items() if k != "func"},
         "seed": args.seed,
         "step_cap": args.step_cap,
-        "git_commit": _git_commit(),
-        "versions": _versions(),
+        "git_commit": git_commit(),
+        "versions": versions(),
         "cpu_count": os.cpu_count(),
         "started_utc": time.strftime("%Y-%m-%dT%H:%M:%SZ", time.gmtime()),
     }

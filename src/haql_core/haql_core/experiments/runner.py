@@ -31,6 +31,7 @@ import numpy as np
 from tqdm import tqdm
 
 from haql_core.cli_errors import die_with_parent
+from haql_core.rng import child_seed
 
 from .protocols import Config, ExperimentSpec, SessionRecord, run_session
 
@@ -57,7 +58,7 @@ class SessionsFailed(RuntimeError):
 
 def session_seed(root_seed: int, experiment_index: int, seed_index: int, session: int) -> np.random.SeedSequence:
     """Seed of one session: ``SeedSequence(root_seed, spawn_key=(experiment, configuration, session))``."""
-    return np.random.SeedSequence(int(root_seed), spawn_key=(int(experiment_index), int(seed_index), int(session)))
+    return child_seed(root_seed, experiment_index, seed_index, session)
 
 
 @dataclass(frozen=True)

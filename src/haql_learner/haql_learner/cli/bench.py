@@ -34,13 +34,13 @@ __all__ = ["ChildCpuSampler", "graph_rate", "in_process_median", "in_process_rat
 def in_process_rate(algorithm: str, episodes: int, max_steps: int, seed: int, particles: int, map_yaml: str,
                     geometry: dict) -> dict:
     """One in-process session; returns steps per episode, actions and wall seconds."""
-    from ..core.session import session_seeds
+    from ..core.session import robot_session_seeds
     from ..core.learner import LearnerConfig
     from ..core.session import run_session
     from ..core.simulated import SimulatedRobot, SimulatedRobotConfig
     from ..core.state import geometry_from_values
 
-    lss, sim_seed, mcl_seed = session_seeds(seed, 0)
+    lss, sim_seed, mcl_seed = robot_session_seeds(seed, 0)
     env = SimulatedRobot(SimulatedRobotConfig(sim_seed=sim_seed, mcl_seed=mcl_seed, particles=particles,
                                               map_yaml=map_yaml))
     space, goal = geometry_from_values(geometry)

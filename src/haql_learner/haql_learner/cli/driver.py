@@ -17,9 +17,7 @@ from __future__ import annotations
 import argparse
 import json
 import os
-import platform
 import signal
-import subprocess
 import sys
 import time
 from dataclasses import asdict
@@ -30,12 +28,13 @@ import numpy as np
 from haql_core.backend import (TaskFailure, add_backend_arguments, check_backend_arguments, ray_imap, ray_session,
                                report_failures)
 from haql_core.cli_errors import cli_main, die_with_parent
+from haql_core.provenance import git_commit, versions
 from haql_core.params import add_config_arguments, config_values
 
 from ..core.learner import LearnerConfig
 from ..core.resume import session_done
 from ..core.results import write_session
-from ..core.session import run_session, session_seeds
+from ..core.session import run_session, robot_session_seeds
 from ..core.simulated import make_environment
 
 __all__ = ["compute_session", "main", "run_one_session", "store_session"]
@@ -76,7 +75,7 @@ def compute_session(task: dict) -> dict:
     :func:`store_session` writes (the Ray backend runs this in its tasks and stores on the driver).
     """
     alg, k, seed = task["algorithm"], int(task["session"]), int(task["seed"])
-    lss, sim_seed, mcl_seed = session_seeds(seed, k)
+    lss, sim_seed, mcl_seed = robot_session_seeds(seed, k)
     cfg = LearnerConfig.from_dict({**task["learner"], "algorithm": alg})
     env = make_environment(task["env"], sim_seed, mcl_seed, task.get("particles", 10000),
                            task.get("map_yaml", ""), sim=task.get("sim"))
@@ -93,26 +92,6 @@ def compute_session(task: dict) -> dict:
             "wall_seconds": wall}
     res.learner = None  # not stored; Q tables need not travel back from a Ray worker
     return {"algorithm": alg, "session": k, "result": res, "meta": meta}
-
-
-def _versions() -> dict:
-    out = {"python": platform.python_version()}
-    for mod in ("numpy", "scipy", "pybullet", "numba"):
-        try:
-            m = __import__(mod)
-            out[mod] = getattr(m, "__version__", "?")
-        except Exception:  # noqa: BLE001 - optional packages
-            pass
-    return out
-
-
-def _git_commit() -> str:
-    try:
-        r = subprocess.run(["git", "rev-parse", "HEAD"], capture_output=True, text=True, timeout=5,
-                           cwd=Path(__file__).resolve().parent)
-        return r.stdout.strip() or "unknown"
-    except (OSError, subprocess.SubprocessError):
-        return "unknown"
 
 
 def _learner_args(p: argparse.ArgumentParser) -> None:
@@ -243,7 +222,7 @@ def _cmd_reproduce(a) -> int:
     root.mkdir(parents=True, exist_ok=True)
     config = {"command": "haql-robot reproduce", "argv": sys.argv[1:], "sessions": a.sessions, "algorithms": algs,
               "seed": a.seed, "env": a.env, "particles": a.particles, "map": a.map, "learner": learner,
-              "sim": _sim_dict(a), "git_commit": _git_commit(), "versions": _versions()}
+              "sim": _sim_dict(a), "git_commit": git_commit(), "versions": versions()}
     cfg_path = root / "config.json"
     _check_settings(cfg_path, config)
     tmp = cfg_path.with_name(cfg_path.name + ".tmp")

@@ -30,7 +30,7 @@ from haql_core.cli_errors import cli_main, die_with_parent
 from haql_core.params import add_config_arguments
 
 from ..core.learner import LearnerConfig
-from ..core.session import session_seeds
+from ..core.session import robot_session_seeds
 from ..core.simulated import particle_bounds
 
 __all__ = ["GraphRun", "main", "session_parameters"]
@@ -120,7 +120,7 @@ def session_parameters(algorithm: str, session: int, seed: int, learner: dict, p
     The nodes that consume time run on the simulator's ``/clock`` (``use_sim_time``); the recorder, as rosbag2 by
     default, logs DDS receive times (wall clock), which the throughput figures are measured from.
     """
-    _, sim_seed, mcl_seed = session_seeds(seed, session)
+    _, sim_seed, mcl_seed = robot_session_seeds(seed, session)
     geometry = geometry or {}
     m = {"map_yaml": map_yaml} if map_yaml else {}
     sim_time = {"use_sim_time": True}  # the simulator's /clock; it is the clock source itself

@@ -31,13 +31,14 @@ from pathlib import Path
 
 import numpy as np
 from haql_core.cli_errors import cli_main
+from haql_core.provenance import git_commit, versions
 from haql_core.sweep import (Adapter, SweepError, SweepParam, check_settings, parse_params, point_id, points,
                              run_sweep, summarize, table_rows, write_figures, write_table)
 
 from ..core.learner import LearnerConfig
 from ..core.results import session_path, write_session
 from ..core.resume import check_session
-from ..core.session import run_session, session_seeds
+from ..core.session import run_session, robot_session_seeds
 from ..core.simulated import make_environment
 from . import driver
 
@@ -74,7 +75,7 @@ def robot_params(base_learner: dict) -> dict[str, SweepParam]:
 def _prefix_task(task: dict) -> bytes:
     """HAQL episodes 1 .. acceleration_episode - 1 of one session; the checkpoint file's bytes."""
     k, seed = int(task["session"]), int(task["seed"])
-    lss, sim_seed, mcl_seed = session_seeds(seed, k)
+    lss, sim_seed, mcl_seed = robot_session_seeds(seed, k)
     cfg = LearnerConfig.from_dict({**task["learner"], "algorithm": "haql",
                                    "episodes": task["learner"]["acceleration_episode"] - 1})
     env = make_environment(task["env"], sim_seed, mcl_seed, task["particles"], task["map_yaml"], sim=task["sim"])
@@ -201,7 +202,7 @@ class RobotSweep(Adapter):
     def _branch(self, task: dict, prefix: Path) -> None:
         """HAQL from the shared checkpoint with the point's settings; written like a whole session."""
         k, seed = int(task["session"]), int(task["seed"])
-        lss, sim_seed, mcl_seed = session_seeds(seed, k)
+        lss, sim_seed, mcl_seed = robot_session_seeds(seed, k)
         cfg = LearnerConfig.from_dict({**task["learner"], "algorithm": "haql"})
         env = make_environment(task["env"], sim_seed, mcl_seed, task["particles"], task["map_yaml"], sim=task["sim"])
         t0 = time.perf_counter()
@@ -310,8 +311,8 @@ def _report_robot(adapter: RobotSweep, point: dict, out: Path) -> Path:
     t = adapter._task(point, "haql", 0, root)
     config = {"command": "haql-sweep robot (point " + point_id(point) + ")", "sessions": s["sessions"],
               "algorithms": s["algorithms"], "seed": s["seed"], "env": s["env"], "particles": t["particles"],
-              "map": s["map"], "learner": t["learner"], "sim": t["sim"], "git_commit": driver._git_commit(),
-              "versions": driver._versions()}
+              "map": s["map"], "learner": t["learner"], "sim": t["sim"], "git_commit": git_commit(),
+              "versions": versions()}
     (root / "config.json").write_text(json.dumps(config, indent=1))
     return analyze_path(root, root / "report")
 

@@ -114,6 +114,7 @@ def load_bag(path: Path, path_episodes=(5,)) -> RunData:
                 data.settings["goal"] = tuple(goal)
         elif name == _HEURISTIC:
             rows, cols = int(msg.rows), int(msg.cols)
+            data.grid = (float(msg.cell_size), float(msg.origin_x), float(msg.origin_y))
             key = ("haql", last_haql_session if last_haql_session is not None else 0)
             data.heuristics[key] = (np.asarray(msg.direction, dtype=np.float64).reshape(rows, cols),
                                     np.asarray(msg.iteration, dtype=np.int64).reshape(rows, cols),
@@ -129,6 +130,7 @@ def load_bag(path: Path, path_episodes=(5,)) -> RunData:
         elif name == _GRID and channel.topic.rstrip("/").endswith("visits"):
             info = msg.info
             visits_latest = np.asarray(msg.data, dtype=np.int64).reshape(int(info.height), int(info.width))
+            data.grid = (float(info.resolution), float(info.origin.position.x), float(info.origin.position.y))
     if not summaries and not step_keys:
         raise ValueError(f"{path}: no haql_msgs/LearningStep or EpisodeSummary messages (not a robot-run bag?)")
     rows = dict(summaries)

@@ -9,6 +9,7 @@ import matplotlib
 matplotlib.use("Agg")
 import matplotlib.pyplot as plt
 import numpy as np
+from haql_core.robot import ARENA_SIZE, GOAL_REGION
 from haql_core.stats import describe
 
 from .metrics import RunData, steps_matrix
@@ -16,11 +17,23 @@ from .metrics import RunData, steps_matrix
 __all__ = ["fig21_visits_sketch", "fig22_heuristic", "fig23_learning_curve", "fig24_paths"]
 
 _NAMES = {"q": "Q-learning", "haql": "HAQL"}
-_EXTENT = (0.0, 10.0, 0.0, 10.0)
 
 
-def _extent(shape, cell=0.5):
-    return (0.0, shape[1] * cell, 0.0, shape[0] * cell)
+def _extent(shape, data: RunData) -> tuple[float, float, float, float]:
+    """(x0, x1, y0, y1) of a cell array of ``shape`` on the run's state grid (``data.grid``)."""
+    cell, ox, oy = data.grid
+    return (ox, ox + shape[1] * cell, oy, oy + shape[0] * cell)
+
+
+def _arena_extent(data: RunData) -> tuple[float, float, float, float]:
+    """The area a path figure shows: the run's map, else its state grid, else the paper's arena."""
+    if data.walls is not None:
+        occ, res, (ox, oy) = data.walls
+        return (ox, ox + occ.shape[1] * res, oy, oy + occ.shape[0] * res)
+    arrays = [*data.visits.values(), *(h[0] for h in data.heuristics.values())]
+    if arrays:
+        return _extent(arrays[0].shape, data)
+    return (0.0, ARENA_SIZE, 0.0, ARENA_SIZE)
 
 
 def _draw_walls(ax, data: RunData) -> None:
@@ -34,7 +47,7 @@ def _draw_walls(ax, data: RunData) -> None:
 
 def _goal_patch(data: RunData):
     """The run's goal region (``data.settings["goal"]``, else the paper's) as a red rectangle."""
-    x0, x1, y0, y1 = data.settings.get("goal", (9.25, 9.75, 9.25, 9.75))
+    x0, x1, y0, y1 = data.settings.get("goal", GOAL_REGION)
     return plt.Rectangle((x0, y0), x1 - x0, y1 - y0, fill=False, color="red", lw=1.5)
 
 
@@ -52,12 +65,12 @@ def fig21_visits_sketch(data: RunData, out: Path) -> Path | None:
     sketch = data.heuristics[key][2] if key in data.heuristics else None
     fig, axes = plt.subplots(1, 2, figsize=(9, 4.2))
     if visits is not None:
-        im = axes[0].imshow(np.log1p(visits), origin="lower", cmap="gray", extent=_extent(visits.shape))
+        im = axes[0].imshow(np.log1p(visits), origin="lower", cmap="gray", extent=_extent(visits.shape, data))
         fig.colorbar(im, ax=axes[0], label="log(1 + visits)")
     axes[0].set_title("visits per cell (whole session)")
     if sketch is not None:
         axes[1].imshow(sketch.astype(float), origin="lower", cmap="gray_r", vmin=0, vmax=1,
-                       extent=_extent(sketch.shape))
+                       extent=_extent(sketch.shape, data))
     axes[1].set_title("map sketch when the heuristic was built (black = in sketch)")
     for ax in axes:
         ax.set_xlabel("x (m)")
@@ -76,16 +89,18 @@ def fig22_heuristic(data: RunData, out: Path) -> Path | None:
         return None
     direction, iteration, sketch = data.heuristics[key]
     ny, nx = direction.shape
-    xs, ys = np.meshgrid((np.arange(nx) + 0.5) * 0.5, (np.arange(ny) + 0.5) * 0.5)
+    cell, ox, oy = data.grid
+    xs, ys = np.meshgrid(ox + (np.arange(nx) + 0.5) * cell, oy + (np.arange(ny) + 0.5) * cell)
     ok = np.isfinite(direction)
     fig, ax = plt.subplots(figsize=(5.5, 5.5))
-    ax.imshow(sketch.astype(float), origin="lower", cmap="Greys", vmin=0, vmax=3, extent=_extent(sketch.shape))
+    ax.imshow(sketch.astype(float), origin="lower", cmap="Greys", vmin=0, vmax=3, extent=_extent(sketch.shape, data))
     _draw_walls(ax, data)
     ax.quiver(xs[ok], ys[ok], np.cos(direction[ok]), np.sin(direction[ok]), angles="xy", scale_units="xy",
-              scale=3.0, width=0.004)
+              scale=1.5 / cell, width=0.004)
     ax.add_patch(_goal_patch(data))
-    ax.set_xlim(0, nx * 0.5)
-    ax.set_ylim(0, ny * 0.5)
+    x0, x1, y0, y1 = _extent(direction.shape, data)
+    ax.set_xlim(x0, x1)
+    ax.set_ylim(y0, y1)
     ax.set_title(f"Fig 22: heuristic, session {key[1]} ({int(ok.sum())} cells; goal in red)")
     ax.set_xlabel("x (m)")
     ax.set_ylabel("y (m)")
@@ -141,13 +156,9 @@ def fig24_paths(data: RunData, out: Path, episode: int = 5) -> Path | None:
                     label=f"optimal, noise-free ({len(opt) - 1} actions)")
         ax.plot(p[0, 3], p[0, 4], "go", label="start")
         ax.add_patch(_goal_patch(data))
-        if data.walls is not None:
-            occ, res, (ox, oy) = data.walls
-            ax.set_xlim(ox, ox + occ.shape[1] * res)
-            ax.set_ylim(oy, oy + occ.shape[0] * res)
-        else:
-            ax.set_xlim(*_EXTENT[:2])
-            ax.set_ylim(*_EXTENT[2:])
+        x0, x1, y0, y1 = _arena_extent(data)
+        ax.set_xlim(x0, x1)
+        ax.set_ylim(y0, y1)
         ax.set_aspect("equal")
         ax.set_title(f"{_NAMES.get(alg, alg)}, session {key[1]}, episode {episode}: {len(p) - 1} steps")
         ax.legend(loc="lower right", fontsize=8)

@@ -9,6 +9,7 @@ from __future__ import annotations
 from dataclasses import dataclass, field
 
 import numpy as np
+from haql_core.robot import CELL_SIZE
 from haql_core.stats import T_TEST_NAME, describe, student_t_test
 
 __all__ = [
@@ -52,7 +53,10 @@ class RunData:
         optimal_paths: {(session, episode): float[n, 3]} noise-free optimal paths (x, y, theta) from the
             episodes' start poses (:mod:`haql_learner.core.optimum`), drawn in Fig 24.
         settings: run settings the optimum needs: ``map`` (map_server yaml, "" = default arena), the simulator's
-            ``translation_stop``, the learner's ``epsilon``; absent keys mean the defaults.
+            ``translation_stop``, the learner's ``epsilon``, the ``goal`` region (x_min, x_max, y_min, y_max);
+            absent keys mean the defaults.
+        grid: (cell size m, origin x, origin y) of the cell arrays (visits, heuristics): the state grid the run
+            used (from its Heuristic / visit-map messages; the paper's 0.5 m cells from (0, 0) otherwise).
         notes: one-line remarks on the input for the report (missing topics, unreadable bags left out).
     """
 
@@ -65,6 +69,7 @@ class RunData:
     optimal_paths: dict = field(default_factory=dict)
     settings: dict = field(default_factory=dict)
     notes: list = field(default_factory=list)
+    grid: tuple = (CELL_SIZE, 0.0, 0.0)
 
     def algorithms(self) -> list[str]:
         """Algorithms present, Q-learning first."""

@@ -20,6 +20,7 @@ from dataclasses import dataclass, field
 from pathlib import Path
 
 import numpy as np
+from haql_core.rng import child_seed
 from haql_core.robot import MacroAction
 
 from .environment import Observation, RobotEnvironment
@@ -28,7 +29,7 @@ from .learner import LearnerConfig, TabularLearner
 from .state import GoalRegion, StateSpace
 from .structure import StructureFromExploration
 
-__all__ = ["EpisodeRecord", "SessionResult", "StepRecord", "run_session", "session_seeds"]
+__all__ = ["EpisodeRecord", "SessionResult", "StepRecord", "robot_session_seeds", "run_session"]
 
 
 @dataclass(frozen=True)
@@ -222,7 +223,11 @@ def run_session(env: RobotEnvironment, config: LearnerConfig, rng: np.random.Gen
     return result
 
 
-def session_seeds(seed: int, session: int) -> tuple[np.random.SeedSequence, int, int]:
-    """(learner seed sequence, simulator seed, MCL seed) of one session."""
-    learner, sim, mcl = np.random.SeedSequence(seed, spawn_key=(session,)).spawn(3)
+def robot_session_seeds(seed: int, session: int) -> tuple[np.random.SeedSequence, int, int]:
+    """(learner seed sequence, simulator seed, MCL seed) of robot session ``session``.
+
+    The three are spawned from :func:`haql_core.rng.child_seed` ``(seed, session)``, the seed every runner
+    gives session ``session``.
+    """
+    learner, sim, mcl = child_seed(seed, session).spawn(3)
     return learner, int(sim.generate_state(1)[0] & 0x7FFFFFFF), int(mcl.generate_state(1)[0] & 0x7FFFFFFF)

@@ -23,7 +23,6 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass
 
-import numpy as np
 from haql_core.params import Param
 from haql_core.robot import CELL_SIZE, GOAL_REGION, wrap_angle
 

@@ -191,7 +191,7 @@ class LearnerNode(ConfigNode):
 
     def run(self) -> dict:
         """Run the session; returns a summary."""
-        from ..core.session import session_seeds
+        from ..core.session import robot_session_seeds
 
         self.env.wait_ready()
         n_subs = int(self.p["wait_for_subscribers"])
@@ -201,7 +201,7 @@ class LearnerNode(ConfigNode):
                 wait_for_subscribers(self.pub_episode, self.executor_, 1, float(self.p["timeout"]))
             except GraphTimeout as exc:
                 raise FatalError(str(exc)) from None
-        lss, _, _ = session_seeds(int(self.p["seed"]), int(self.p["session"]))
+        lss, _, _ = robot_session_seeds(int(self.p["seed"]), int(self.p["session"]))
         ck = self.p["checkpoint"] or None
         provider = self._heuristic_from_node if self.p["use_heuristic_node"] else None
 
