@@ -44,6 +44,28 @@ fi
 # shellcheck source=scripts/env.sh
 source "$HAQL_ROOT/scripts/env.sh"
 stamp_dir="$HAQL_ROOT/install/.haql-stamps"
+# src/tf2_msgs defines the standard tf2_msgs messages for environments without them (the PyPI wheels have none).
+# Build it only when the ament index has no tf2_msgs outside this workspace: on a full ROS 2 install the
+# install's own package wins (a COLCON_IGNORE written here keeps a plain `colcon build` off it too; README "TF").
+tf2_ignore="$HAQL_ROOT/src/tf2_msgs/COLCON_IGNORE"
+if "$VENV/bin/python" - "$HAQL_ROOT/install" <<'PY'
+import sys
+from pathlib import Path
+from ament_index_python import get_search_paths
+ours = Path(sys.argv[1]).resolve()
+others = [Path(p).resolve() for p in get_search_paths()]
+others = [p for p in others if p != ours and ours not in p.parents]
+sys.exit(0 if any((p / "share/ament_index/resource_index/packages/tf2_msgs").is_file() for p in others) else 1)
+PY
+then
+  if [ ! -f "$tf2_ignore" ]; then
+    say "tf2_msgs found outside the workspace: using it, not building src/tf2_msgs"
+    echo "written by scripts/bootstrap.sh: tf2_msgs is installed outside this workspace" > "$tf2_ignore"
+  fi
+  rm -rf install/tf2_msgs build/tf2_msgs "$stamp_dir/tf2_msgs"
+elif grep -qs "written by scripts/bootstrap.sh" "$tf2_ignore"; then
+  rm -f "$tf2_ignore"
+fi
 pkg_hash() {  # content hash of one package source tree (+ requirements, since msgs link the wheels)
   { echo "$req_hash"
     find "$1" -type f ! -path '*/__pycache__/*' ! -name '*.pyc' ! -path '*.egg-info/*' -print0 \
@@ -52,7 +74,9 @@ pkg_hash() {  # content hash of one package source tree (+ requirements, since m
 changed=()
 declare -A hashes=()
 for xml in src/*/package.xml; do
-  dir="$(dirname "$xml")"; pkg="$(sed -n 's:.*<name>\(.*\)</name>.*:\1:p' "$xml" | head -n1)"
+  dir="$(dirname "$xml")"
+  [ -f "$dir/COLCON_IGNORE" ] && continue
+  pkg="$(sed -n 's:.*<name>\(.*\)</name>.*:\1:p' "$xml" | head -n1)"
   [ -n "$pkg" ] || die "$xml: no <name> element"
   hashes[$pkg]="$(pkg_hash "$dir")"
   if [ ! -d "install/$pkg" ] || [ "$(cat "$stamp_dir/$pkg" 2>/dev/null || true)" != "${hashes[$pkg]}" ]; then

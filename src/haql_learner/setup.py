@@ -23,6 +23,7 @@ setup(
     entry_points={
         "console_scripts": [
             "heuristic = haql_learner.nodes.heuristic_node:main",
+            "scene = haql_learner.nodes.scene_node:main",
             "learner = haql_learner.nodes.learner_node:entry",
             "haql-launch = haql_learner.cli.launcher:main",
             "haql-robot = haql_learner.cli.driver:entry",

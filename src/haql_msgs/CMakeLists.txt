@@ -12,6 +12,7 @@ rosidl_generate_interfaces(${PROJECT_NAME}
   "msg/Heuristic.msg"
   "msg/LearningStep.msg"
   "msg/EpisodeSummary.msg"
+  "msg/GreedyPolicy.msg"
   "srv/ExecuteAction.srv"
   "srv/ResetRobot.srv"
   "srv/BuildHeuristic.srv"

@@ -10,9 +10,12 @@
   <exec_depend>haql_core</exec_depend>
   <exec_depend>rclpy</exec_depend>
   <exec_depend>ament_index_python</exec_depend>
+  <exec_depend>geometry_msgs</exec_depend>
+  <exec_depend>tf2_msgs</exec_depend>
   <exec_depend>python3-mcap</exec_depend>
   <exec_depend>python3-zstandard</exec_depend>
   <exec_depend>python3-yaml</exec_depend>
+  <exec_depend>python3-foxglove-sdk-pip</exec_depend>  <!-- PyPI foxglove-sdk, pinned in requirements.txt -->
 
   <test_depend>python3-pytest</test_depend>
   <test_depend>haql_msgs</test_depend>

@@ -23,6 +23,7 @@ setup(
             "recorder = haql_ros.recorder:main",
             "haql-ros2-run = haql_ros.run:main",
             "haql-bag-recover = haql_ros.bag_recover:main",
+            "live = haql_ros.live:main",
         ],
     },
 )

@@ -4,7 +4,9 @@ Subscribes ``odom`` (nav_msgs/Odometry) and ``sonar`` (haql_msgs/SonarArray), ma
 with the stamp of the last processed one is a repeat and is skipped); the map
 comes from the ``map`` topic (transient local) or the ``map_yaml`` parameter. Publishes ``mcl_pose``
 (geometry_msgs/PoseWithCovarianceStamped, one per sensor update, stamped with the sensor stamp) and
-``particle_cloud`` (geometry_msgs/PoseArray, every ``particle_cloud_every`` updates). Services
+``particle_cloud`` (geometry_msgs/PoseArray, every ``particle_cloud_every`` updates) and, with ``tf_broadcast`` (default true, as
+nav2_amcl), ``/tf`` ``map -> odom`` with every estimate (the estimate composed with the odometry of the same stamp)
+and ``/tf_static`` ``base_link -> sonar_k`` from the sonar mounts of the first SonarArray (:mod:`haql_ros.tf`). Services
 ``reinitialize_global_localization`` and ``request_nomotion_update`` (std_srvs/Empty) and ``set_initial_pose``
 (haql_msgs/SetInitialPose: ``global_localization`` or a pose with covariance); topic ``initialpose``
 (geometry_msgs/PoseWithCovarianceStamped) as in nav2. Parameters = the fields of
@@ -25,6 +27,7 @@ from haql_core.params import Param, ParamError, build_config
 from haql_ros.node_main import UsageError, main_wrapper
 from haql_ros.params import ConfigNode, declare_config
 from haql_ros.qos import LATCHED, RELIABLE, SENSOR
+from haql_ros import tf
 from nav_msgs.msg import OccupancyGrid, Odometry
 from std_srvs.srv import Empty
 
@@ -50,6 +53,10 @@ NODE_PARAMETERS = {
     "initial_pose": Param([0.0], "[x, y, theta] to start from set_initial_pose with the initial_cov_* variances "
                           "(must lie in a free cell of the map); anything else starts from global localization"),
     "max_pending": Param(50, "unmatched odom/sonar messages kept while waiting for their partner", 1, 10**6),
+    "tf_broadcast": Param(True, "publish map -> odom on /tf with every estimate and base_link -> sonar_k on "
+                          "/tf_static (nav2_amcl's tf_broadcast)"),
+    "odom_frame_id": Param("odom", "frame of the odometry (the child of map -> odom)"),
+    "base_frame_id": Param("base_link", "robot frame (the parent of the sonar frames)"),
     "robot_radius": Param(0.25, "m; a map_yaml map must have a free spot this far from every wall (the robot fits "
                           "somewhere); 0 = no check", 0.0, 10.0),
 }
@@ -87,6 +94,8 @@ class MclNode(ConfigNode):
         self._mount_xy = mount_xy.reshape(-1, 2)
         self._frame = str(p["global_frame_id"])
         self._cloud_every = int(p["particle_cloud_every"])
+        self._tf = bool(p["tf_broadcast"])
+        self._odom_frame, self._base_frame = str(p["odom_frame_id"]), str(p["base_frame_id"])
         self._max_pending = max(1, int(p["max_pending"]))
         init = list(p["initial_pose"])
         self._initial_pose = init if len(init) == 3 else None
@@ -113,6 +122,9 @@ class MclNode(ConfigNode):
 
         self.pub_pose = self.create_publisher(PoseWithCovarianceStamped, "mcl_pose", RELIABLE)
         self.pub_cloud = self.create_publisher(PoseArray, "particle_cloud", SENSOR)
+        if self._tf:
+            self.pub_tf = self.create_publisher(tf.TFMessage, "/tf", tf.TF_QOS)
+            self.pub_tf_static = self.create_publisher(tf.TFMessage, "/tf_static", tf.TF_STATIC_QOS)
         self.sub_odom = self.create_subscription(Odometry, "odom", self._on_odom, RELIABLE)
         self.sub_sonar = self.create_subscription(SonarArray, "sonar", self._on_sonar, RELIABLE)
         self.create_subscription(PoseWithCovarianceStamped, "initialpose", self._on_initialpose, RELIABLE)
@@ -214,6 +226,10 @@ class MclNode(ConfigNode):
             return False
         self._geometry = geometry
         self._geometry_key = key
+        if self._tf:  # one message with every sonar frame, as tf2_ros's StaticTransformBroadcaster sends it
+            self.pub_tf_static.publish(tf.tf_message(
+                tf.transform(self._base_frame, tf.sonar_frame(k), (m[0], m[1], m[2]), sonar.header.stamp)
+                for k, m in enumerate(geometry.mounts.tolist())))
         self.get_logger().info(f"filter built: {self._map.cols} x {self._map.rows} cells, "
                                f"{geometry.n_beams} sonars, cone {math.degrees(geometry.cone_width):.1f} deg")
         return True
@@ -235,6 +251,10 @@ class MclNode(ConfigNode):
     def _publish(self, est, stamp: int) -> None:
         t = conv.stamp_from_ns(stamp)
         self.pub_pose.publish(conv.estimate_to_msg(est, t, self._frame))
+        if self._tf and self._last is not None:  # map -> odom from the estimate and the odometry of this stamp
+            self.pub_tf.publish(tf.tf_message([tf.transform(self._frame, self._odom_frame,
+                                                            tf.map_to_odom((est.x, est.y, est.theta), self._last[1]),
+                                                            t)]))
         self._updates += 1
         if self._cloud_every > 0 and self._updates % self._cloud_every == 0:
             self.pub_cloud.publish(conv.particles_to_cdr(self.mcl.particles, stamp, self._frame))

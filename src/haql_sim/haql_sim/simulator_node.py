@@ -3,7 +3,8 @@
 Services ``execute_action`` (haql_msgs/srv/ExecuteAction), ``reset`` (haql_msgs/srv/ResetRobot) and ``republish``
 (std_srvs/Trigger: the last sensor data again, same stamp, nothing simulated or drawn); topics
 ``sonar``, ``odom``, ``ground_truth``, ``clock`` (all messages of one action carry the stamp that
-``execute_action`` returns) and ``map`` (transient local). Parameters = the fields of
+``execute_action`` returns), ``map`` (transient local) and ``/tf`` (``odom -> base_link`` from the odometry,
+``map -> base_link_truth`` from the ground truth, same stamp; :mod:`haql_ros.tf`). Parameters = the fields of
 :class:`haql_sim.core.SimConfig`. Reference: ``src/haql_sim/README.md``.
 """
 
@@ -14,6 +15,7 @@ import dataclasses
 from haql_ros.node_main import UsageError, main_wrapper
 from haql_ros.params import ConfigNode, declare_config
 from haql_ros.qos import LATCHED, RELIABLE
+from haql_ros import tf
 from nav_msgs.msg import OccupancyGrid, Odometry
 from rcl_interfaces.msg import SetParametersResult
 from rosgraph_msgs.msg import Clock
@@ -45,6 +47,7 @@ class SimulatorNode(ConfigNode):
         self.pub_truth = self.create_publisher(Odometry, "ground_truth", RELIABLE)
         self.pub_clock = self.create_publisher(Clock, "clock", RELIABLE)
         self.pub_map = self.create_publisher(OccupancyGrid, "map", LATCHED)
+        self.pub_tf = self.create_publisher(tf.TFMessage, "/tf", tf.TF_QOS)
         self.create_service(ExecuteAction, "execute_action", self._on_execute)
         self.create_service(ResetRobot, "reset", self._on_reset)
         self.create_service(Trigger, "republish", self._on_republish)
@@ -115,6 +118,9 @@ class SimulatorNode(ConfigNode):
                                               sim.sonar_min_range, sim.sonar_max_range, stamp))
         self.pub_odom.publish(conv.odometry_msg(result.odom_pose, stamp, conv.ODOM_FRAME, result.odom_covariance))
         self.pub_truth.publish(conv.odometry_msg(result.true_pose, stamp, conv.MAP_FRAME))
+        self.pub_tf.publish(tf.tf_message([
+            tf.transform(tf.ODOM_FRAME, tf.BASE_FRAME, (result.odom_pose.x, result.odom_pose.y, result.odom_pose.theta), stamp),
+            tf.transform(tf.MAP_FRAME, tf.TRUTH_FRAME, (result.true_pose.x, result.true_pose.y, result.true_pose.theta), stamp)]))
         return stamp
 
     def on_shutdown(self) -> None:

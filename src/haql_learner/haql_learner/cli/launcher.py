@@ -5,7 +5,9 @@
 For each (algorithm, session) it starts ``simulator`` (haql_sim), ``mcl`` (haql_localization) and
 ``heuristic`` + ``learner`` (haql_learner), each found the way ``ros2 run`` finds it
 (``haql_ros.run.resolve_executable``: ``<prefix>/lib/<pkg>/<exe>`` from the ament index), waits for the
-learner to finish and stops the others; one ``recorder`` (haql_ros) records every topic of the whole run.
+learner to finish and stops the others; one ``recorder`` (haql_ros) records every topic of the whole run, one
+``scene`` (haql_learner) publishes its markers (``--no-scene``: none), and with ``--live`` one ``live``
+(haql_ros) serves every topic to the Foxglove app on ``ws://localhost:8765`` (``--live-port``).
 The run gets its own ``ROS_DOMAIN_ID`` (claimed with ``haql_ros.domain.claim_domain_id``) and
 localhost-only discovery. Seeds per session are those of the in-process driver (``haql-robot``).
 
@@ -32,6 +34,7 @@ from haql_core.params import add_config_arguments
 from ..core.learner import LearnerConfig
 from ..core.session import session_seeds
 from ..core.simulated import particle_bounds
+from .progress import RunProgress
 
 __all__ = ["GraphRun", "main", "session_parameters"]
 
@@ -133,6 +136,29 @@ def session_parameters(algorithm: str, session: int, seed: int, learner: dict, p
     }
 
 
+def _read_progress(path: Path) -> tuple[int, int, int, int] | None:
+    """The learner's progress line ``episode step episodes_done actions``, None before the first one."""
+    try:
+        values = tuple(int(v) for v in path.read_text().split())
+    except (OSError, ValueError):
+        return None
+    return values if len(values) == 4 else None
+
+
+def port_problem(port: int, host: str = "127.0.0.1") -> str:
+    """'' when ``host:port`` can be listened on now, else why not (checked before anything starts)."""
+    import socket
+
+    if port == 0:
+        return ""
+    with socket.socket(socket.AF_INET, socket.SOCK_STREAM) as s:
+        try:
+            s.bind((host, port))
+        except OSError as exc:
+            return f"{host}:{port} is not free ({exc.strerror}); another live view or Foxglove bridge may hold it"
+    return ""
+
+
 class GraphRun:
     """One launched run: domain, log directory, recorder, and per-session node groups."""
 
@@ -154,9 +180,13 @@ class GraphRun:
                         PYTHONUNBUFFERED="1")
         self.exe = {"simulator": "haql_sim/simulator", "mcl": "haql_localization/mcl",
                     "heuristic": "haql_learner/heuristic", "learner": "haql_learner/learner",
-                    "recorder": "haql_ros/recorder", **(executables or {})}
+                    "recorder": "haql_ros/recorder", "scene": "haql_learner/scene", "live": "haql_ros/live",
+                    **(executables or {})}
         self.procs: list[_Proc] = []
         self.recorder: _Proc | None = None
+        self.scene: _Proc | None = None
+        self.live: _Proc | None = None
+        self.live_reported = False
 
     def start(self, name: str, params: dict, tag: str = "") -> _Proc:
         """Start one node process with ROS parameters."""
@@ -171,16 +201,41 @@ class GraphRun:
         self.bag.parent.mkdir(parents=True, exist_ok=True)
         self.recorder = self.start("recorder", {"output": str(self.bag), "overwrite": self.overwrite})
 
+    def start_scene(self) -> None:
+        """Start the scene node of the whole run (markers for visualisers, recorded)."""
+        self.scene = self.start("scene", {})
+
+    def start_live(self, port: int, topics: list[str]) -> None:
+        """Start the live view (Foxglove WebSocket server) of the whole run."""
+        params = {"port": port}
+        if topics:
+            params["topics"] = "[" + ",".join(topics) + "]"
+        self.live = self.start("live", params)
+
+    def live_problem(self) -> str:
+        """Once, when the live view has exited: one line with its message (the run goes on without it)."""
+        if self.live is None or self.live_reported or self.live.poll() is None:
+            return ""
+        self.live_reported = True
+        return (f"the live view exited with code {self.live.poll()}: {self.live.tail()} (the run goes on "
+                f"without it; log {self.live.log_path})")
+
     def run_session(self, algorithm: str, session: int, seed: int, learner: dict, particles: int,
-                    timeout: float, map_yaml: str = "", geometry: dict | None = None, sim: dict | None = None) -> None:
+                    timeout: float, map_yaml: str = "", geometry: dict | None = None, sim: dict | None = None,
+                    progress=None) -> None:
         """Start simulator, mcl, heuristic, learner for one session; wait for the learner; stop the group.
 
-        ``sim``: extra simulator parameters (SimConfig fields, e.g. ``translation_stop``).
+        ``sim``: extra simulator parameters (SimConfig fields, e.g. ``translation_stop``); ``progress``: called
+        with the learner's progress line ``(episode, step, episodes_done, actions)`` while it runs.
         """
         tag = f"_{algorithm}_{session}"
         params = session_parameters(algorithm, session, seed, learner, particles, timeout, map_yaml, geometry, sim)
         group = [self.start(name, params[name], tag) for name in ("simulator", "mcl", "heuristic")]
         lp = params["learner"]
+        progress_file = self.log_dir / f"progress{tag}.txt"
+        if progress is not None:
+            progress_file.unlink(missing_ok=True)
+            lp = {**lp, "progress_file": str(progress_file)}
         lrn = self.start("learner", lp, tag)
         group.append(lrn)
         try:
@@ -191,11 +246,16 @@ class GraphRun:
                         raise LaunchError(f"node learner exited with code {rc} in {algorithm} session {session}: "
                                           f"{lrn.tail()} (log {lrn.log_path})")
                     break
-                for p in group[:-1] + ([self.recorder] if self.recorder else []):
+                for p in group[:-1] + [q for q in (self.recorder, self.scene) if q is not None]:
                     rc = p.poll()
                     if rc is not None:
                         raise LaunchError(f"node {p.name} exited with code {rc} during {algorithm} session "
                                           f"{session}: {p.tail()} (log {p.log_path})")
+                problem = self.live_problem()
+                if problem:
+                    print(f"haql-launch: warning: {problem}", file=sys.stderr, flush=True)
+                if progress is not None:
+                    progress(_read_progress(progress_file))
                 time.sleep(0.05)
         finally:
             for p in reversed(group):
@@ -253,6 +313,13 @@ def _parser() -> argparse.ArgumentParser:
                    "a state grid / goal parameter of learner and heuristic (cells_x, cells_y, cell_size, "
                    "heading_sectors, goal_x_min, goal_x_max, goal_y_min, goal_y_max), repeatable; --param and "
                    "--geometry are older spellings of --set")
+    p.add_argument("--live", action="store_true", help="serve every topic live to the Foxglove app "
+                   "(Foxglove WebSocket protocol on ws://localhost:PORT; node haql_ros/live)")
+    p.add_argument("--live-port", type=int, default=8765, help="port of the live view (8765, Foxglove's default)")
+    p.add_argument("--live-topics", default="", help="comma-separated topics for the live view (default: all)")
+    p.add_argument("--no-scene", action="store_true", help="do not start the scene node (markers)")
+    p.add_argument("--no-progress", action="store_true", help="no progress bar (it is off anyway when stderr is "
+                   "not a terminal)")
     g = p.add_argument_group("learner (LearnerConfig: Bianchi et al. (2008), Sec. 6.3)")
     add_config_arguments(g, LearnerConfig, exclude=("algorithm",))
     return p
@@ -303,10 +370,16 @@ def _check_flags(a) -> tuple[list[str], dict, dict, dict]:
     exes = {}
     for kv in a.executable:
         k, sep, v = kv.partition("=")
-        if not sep or k not in ("simulator", "mcl", "heuristic", "learner", "recorder"):
+        if not sep or k not in ("simulator", "mcl", "heuristic", "learner", "recorder", "scene", "live"):
             raise _Usage(f"--executable {kv!r}: expected NODE=PKG/EXE with NODE one of simulator, mcl, heuristic, "
-                         "learner, recorder")
+                         "learner, recorder, scene, live")
         exes[k] = v
+    if a.live:
+        if not 0 <= a.live_port <= 65535:
+            raise _Usage(f"--live-port must be 0..65535, got {a.live_port}")
+        problem = port_problem(a.live_port)
+        if problem:
+            raise _Usage(f"--live-port: {problem}; choose another --live-port")
     return algs, learner, geometry, exes
 
 
@@ -341,12 +414,25 @@ def main(argv=None) -> int:
     try:
         print(f"haql-launch: run {name}, ROS_DOMAIN_ID={run.domain_id}, bag {bag}, logs {run.log_dir}", flush=True)
         run.start_recorder()
+        if not a.no_scene:
+            run.start_scene()
+        if a.live:
+            topics = [t.strip() for t in a.live_topics.split(",") if t.strip()]
+            run.start_live(a.live_port, topics)
+            where = f"ws://localhost:{a.live_port}" if a.live_port else f"a free port (see {run.live.log_path})"
+            print(f"haql-launch: live view on {where} (Foxglove: Open connection, Foxglove WebSocket; layout "
+                  "docs/foxglove/haql_layout.json)", flush=True)
+        bar = RunProgress(len(algs) * a.sessions, int(learner.get("episodes", LearnerConfig.episodes)),
+                          enabled=not a.no_progress)
         for alg in algs:
             for k in range(a.first_session, a.first_session + a.sessions):
                 t = time.perf_counter()
+                bar.start_session(f"{alg} {k}")
                 run.run_session(alg, k, a.seed, learner, a.particles, a.timeout, a.map, geometry,
-                                {"translation_stop": a.translation_stop})
-                print(f"haql-launch: {alg} session {k} done in {time.perf_counter() - t:.1f} s", flush=True)
+                                {"translation_stop": a.translation_stop}, progress=bar.update)
+                bar.end_session()
+                bar.write(f"haql-launch: {alg} session {k} done in {time.perf_counter() - t:.1f} s")
+        bar.close()
     except LaunchError as exc:
         print(f"haql-launch: error: {exc}", file=sys.stderr, flush=True)
         code = 1
@@ -354,6 +440,8 @@ def main(argv=None) -> int:
         interrupted = True
         code = 130
     finally:
+        if "bar" in locals():
+            bar.close()
         run.close()
         signal.signal(signal.SIGTERM, old)
     problem = run.recorder_problem()

@@ -41,6 +41,9 @@ def main(argv=None) -> int:
     p.add_argument("--overwrite", action="store_true", help="replace the bag of an existing --run-name")
     p.add_argument("--arena", choices=("paper", "demo"), default="paper",
                    help="paper: haql_sim's default 10 m arena of Sec. 6.3 (default); demo: the 5 m demo room")
+    p.add_argument("--live", action="store_true", help="serve the run live to the Foxglove app (haql-launch --live)")
+    p.add_argument("--live-port", type=int, default=8765, help="port of the live view (8765)")
+    p.add_argument("--no-progress", action="store_true", help="no progress bar (off anyway when not on a terminal)")
     a = p.parse_args(argv)
     from .analysis import analyze_path
     from .launcher import main as launch
@@ -52,6 +55,10 @@ def main(argv=None) -> int:
               "pass --overwrite)", file=sys.stderr)
         return 2
     extra = ["--overwrite"] if a.overwrite else []
+    if a.live:
+        extra += ["--live", "--live-port", str(a.live_port)]
+    if a.no_progress:
+        extra += ["--no-progress"]
     if a.arena == "demo":
         extra += ["--map", str(DEMO_MAP)]
         for k, v in DEMO_GEOMETRY.items():

@@ -109,7 +109,8 @@ def run_session(env: RobotEnvironment, config: LearnerConfig, rng: np.random.Gen
                 on_episode: Callable[[EpisodeRecord], None] | None = None,
                 on_heuristic: Callable[[RobotHeuristic], None] | None = None,
                 heuristic_provider: Callable[[StructureFromExploration], RobotHeuristic] | None = None,
-                checkpoint: Path | None = None, resume: bool = False) -> SessionResult:
+                checkpoint: Path | None = None, resume: bool = False,
+                on_learner: Callable[[TabularLearner], None] | None = None) -> SessionResult:
     """Run ``config.episodes`` episodes of Q-learning or HAQL against ``env``.
 
     Args:
@@ -130,6 +131,8 @@ def run_session(env: RobotEnvironment, config: LearnerConfig, rng: np.random.Gen
         resume: continue from ``checkpoint`` if it exists (episodes already done are kept). ``config`` applies to
             the remaining episodes; resumed right after the heuristic was built, pi^H is rebuilt with it, so a
             session can branch there into variants of the heuristic (scripts/robot_ablation.py).
+        on_learner: called once with the session's :class:`TabularLearner` before the first episode (read-only
+            access to Q, e.g. for the learner node's ``greedy_policy`` topic).
     """
     space = space or StateSpace()
     goal = goal or GoalRegion()
@@ -160,6 +163,8 @@ def run_session(env: RobotEnvironment, config: LearnerConfig, rng: np.random.Gen
         elif learner.policy is not None:
             result.heuristic = heuristic_of(structure, goal, config)
     result.learner = learner
+    if on_learner is not None:
+        on_learner(learner)
     alg = config.algorithm
     for episode in range(first_episode, config.episodes + 1):
         t0 = time.perf_counter()

@@ -9,13 +9,13 @@ from builtin_interfaces.msg import Time
 from geometry_msgs.msg import Pose2D
 from nav_msgs.msg import OccupancyGrid
 
-from haql_msgs.msg import EpisodeSummary, Heuristic, LearningStep
+from haql_msgs.msg import EpisodeSummary, GreedyPolicy, Heuristic, LearningStep
 
 from ..core.heuristic import RobotHeuristic
 from ..core.session import EpisodeRecord, StepRecord
 from ..core.state import StateSpace
 
-__all__ = ["episode_msg", "grid_msg", "heuristic_from_msg", "heuristic_msg", "pose_from_msg", "stamp_from_ns",
+__all__ = ["episode_msg", "greedy_policy_msg", "grid_msg", "heuristic_from_msg", "heuristic_msg", "pose_from_msg", "stamp_from_ns",
            "stamp_to_ns", "step_msg"]
 
 
@@ -116,3 +116,19 @@ def grid_msg(values: np.ndarray, space: StateSpace, stamp_ns: int) -> OccupancyG
     top = v.max() if v.size and v.max() > 0 else 1.0
     g.data = np.round(100.0 * v / top).astype(np.int8).reshape(-1).tolist()
     return g
+
+
+def greedy_policy_msg(actions: np.ndarray, direction: np.ndarray, space: StateSpace, algorithm: str, session: int,
+                      episode: int, step: int, stamp_ns: int) -> GreedyPolicy:
+    """haql_msgs/GreedyPolicy of per-state greedy actions and per-cell directions (:mod:`..core.scene`)."""
+    c = space.config
+    m = GreedyPolicy()
+    m.header.stamp = stamp_from_ns(stamp_ns)
+    m.header.frame_id = "map"
+    m.algorithm, m.session, m.episode, m.step = algorithm, int(session), int(episode), int(step)
+    m.rows, m.cols = c.cells_y, c.cells_x
+    m.cell_size, m.origin_x, m.origin_y = float(c.cell_size), float(c.origin_x), float(c.origin_y)
+    m.heading_sectors, m.sector_offset = c.heading_sectors, float(space.sector_offset)
+    m.greedy_action = np.asarray(actions, dtype=np.uint8).tobytes()
+    m.direction = np.asarray(direction, dtype=np.float64).reshape(-1).tolist()
+    return m

@@ -6,13 +6,16 @@ the ``mcl_pose`` whose stamp equals the stamp the simulator answered (never an o
 (recorded, never used for learning) comes with the simulator's answer. For HAQL it sends its own Structure
 from Exploration records in one ``build_heuristic`` request at the end of episode ``acceleration_episode - 1``.
 Every wait spins the node's executor with ``spin_once`` and ends the run with a one-line error after
-``timeout`` seconds.
+``timeout`` seconds. It publishes ``learning_step`` and ``episode_summary``, and the greedy policy
+``greedy_policy`` (haql_msgs/GreedyPolicy) every ``greedy_policy_every`` steps and after every episode;
+with ``progress_file`` it keeps a one-line progress record there for the launcher's progress bar.
 
 Reference page: ``src/haql_learner/README.md`` (parameters, topics, services).
 """
 
 from __future__ import annotations
 
+import os
 import time
 
 import numpy as np
@@ -27,12 +30,13 @@ from rclpy.executors import SingleThreadedExecutor
 from rclpy.node import Node
 from std_srvs.srv import Empty, Trigger
 
-from haql_msgs.msg import EpisodeSummary, LearningStep
+from haql_msgs.msg import EpisodeSummary, GreedyPolicy, LearningStep
 from haql_msgs.srv import BuildHeuristic, ExecuteAction, ResetRobot
 
 from . import conversions as conv
 from ..core.environment import Observation
 from ..core.learner import LearnerConfig, learner_parameters
+from ..core.scene import greedy_actions, greedy_directions
 from ..core.session import run_session
 from ..core.state import geometry_from_values, geometry_parameters
 
@@ -52,6 +56,10 @@ _EXTRA = {
                                 "in-process"),
     "wait_for_subscribers": Param(0, "before the first step, wait until learning_step has this many subscribers "
                                   "(the launcher sets 1: the recorder)", 0, 1000),
+    "greedy_policy_every": Param(100, "publish greedy_policy every this many steps (and after every episode; "
+                                 "0 = after episodes only)", 0, 10**9),
+    "progress_file": Param("", "keep 'episode step episodes_done actions' of the run in this file (rewritten at "
+                           "most 4 times a second; the launcher's progress bar reads it); empty = none"),
     "timeout": Param(30.0, "seconds to wait for a service answer or a matching message before failing",
                      0.0, 86400.0, lo_open=True),
 }
@@ -159,6 +167,13 @@ class LearnerNode(ConfigNode):
             raise UsageError(str(exc).splitlines()[0]) from None
         self.pub_step = self.create_publisher(LearningStep, "learning_step", LOSSLESS)
         self.pub_episode = self.create_publisher(EpisodeSummary, "episode_summary", RELIABLE)
+        self.pub_policy = self.create_publisher(GreedyPolicy, "greedy_policy", RELIABLE)
+        self._learner = None
+        self._policy_every = int(self.p["greedy_policy_every"])
+        self._progress = str(self.p["progress_file"])
+        self._progress_t = 0.0
+        self._episodes_done = 0
+        self._actions = 0
         self.executor_ = SingleThreadedExecutor(context=self.context)
         self.executor_.add_node(self)
         self.env = GraphEnvironment(self, self.executor_, self.p["pose_topic"], self.p["relocalize_service"],
@@ -169,6 +184,30 @@ class LearnerNode(ConfigNode):
     def _publish_step(self, r):
         self.pub_step.publish(conv.step_msg(r))
         self._last_step_ns = int(r.stamp_ns)
+        self._actions += 1
+        if self._policy_every and r.step % self._policy_every == 0:
+            self._publish_policy(r.algorithm, r.session, r.episode, r.step)
+        if self._progress and time.monotonic() - self._progress_t > 0.25:
+            self._write_progress(r.episode, r.step)
+
+    def _publish_policy(self, algorithm: str, session: int, episode: int, step: int) -> None:
+        """greedy_policy: argmax_a Q(s, a) per state and the per-cell driving direction (core.scene)."""
+        if self._learner is None:
+            return
+        self.pub_policy.publish(conv.greedy_policy_msg(
+            greedy_actions(self._learner.q), greedy_directions(self._learner.q, self.space), self.space,
+            algorithm, session, episode, step, self._last_step_ns))
+
+    def _write_progress(self, episode: int, step: int) -> None:
+        """One line 'episode step episodes_done actions', replaced atomically (never half-written)."""
+        self._progress_t = time.monotonic()
+        tmp = f"{self._progress}.tmp"
+        try:
+            with open(tmp, "w") as f:
+                f.write(f"{episode} {step} {self._episodes_done} {self._actions}\n")
+            os.replace(tmp, self._progress)
+        except OSError:
+            self._progress = ""  # progress is a convenience: never fail the run for it
 
     def _heuristic_from_node(self, structure):
         """pi^H from the heuristic node, built from this session's own records (one request, no polling)."""
@@ -207,13 +246,18 @@ class LearnerNode(ConfigNode):
 
         def on_episode(r):
             self.pub_episode.publish(conv.episode_msg(r, self.env.last_stamp_ns, self.goal))
+            self._publish_policy(r.algorithm, r.session, r.episode, r.steps)
+            self._episodes_done += 1
+            if self._progress:
+                self._write_progress(r.episode, r.steps)
             self.get_logger().info(f"{r.algorithm} session {r.session} episode {r.episode}: {r.steps} steps"
                                    f"{'' if r.reached_goal else ' (step cap)'}")
 
         res = run_session(self.env, self.config, np.random.default_rng(lss), session=int(self.p["session"]),
                           space=self.space, goal=self.goal,
                           on_step=self._publish_step, on_episode=on_episode,
-                          heuristic_provider=provider, checkpoint=ck, resume=bool(self.p["resume"]))
+                          heuristic_provider=provider, checkpoint=ck, resume=bool(self.p["resume"]),
+                          on_learner=lambda learner: setattr(self, "_learner", learner))
         # Let reliable subscribers (recorder) drain the last messages before exiting.
         t_end = time.monotonic() + 0.5
         while time.monotonic() < t_end:
