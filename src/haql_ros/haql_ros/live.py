@@ -149,7 +149,7 @@ class LiveView(ConfigNode):
             encoding, text = full_definition(type_name)
         except (ImportError, AttributeError, ValueError, DefinitionNotFound) as exc:
             self._skipped[topic] = str(exc)
-            self.get_logger().warning(f"not serving {topic} [{type_name}]: {exc}")
+            print(f"live: not serving {topic} [{type_name}]: {exc}", flush=True)
             return
         schema = self._fg.Schema(name=type_name, encoding=encoding, data=text.encode())
         self.channels[topic] = self._fg.Channel(topic, schema=schema, message_encoding="cdr",
@@ -159,7 +159,7 @@ class LiveView(ConfigNode):
         self.subs[topic] = self.intake.create_subscription(msg_type, topic, lambda _m: None, qos, raw=True)
         if qos.durability == DurabilityPolicy.TRANSIENT_LOCAL:
             self.latched[topic] = (self.channels[topic], None, 0)
-        self.get_logger().info(f"serving {topic} [{type_name}]")
+        print(f"live: serving {topic} [{type_name}]", flush=True)  # stdout: stderr is for the one error line
 
     # -- forwarding -----------------------------------------------------------------------------
     def _forward(self) -> None:

@@ -1,0 +1,244 @@
+"""Watching and replaying a run: TF tree, scene markers, the Foxglove live view, its bad inputs.
+
+One short graph run on the small map (real mcl node, 2,000 particles, ``haql-launch --live`` on a free port) serves
+every test of this module: while it runs a WebSocket client speaking the Foxglove WebSocket protocol subscribes and
+decodes ``sonar``, ``odom`` and ``mcl_pose`` with mcap_ros2's CDR decoder (from the advertised schemas, no rclpy),
+two more live nodes are started with a taken port and an unknown topic (each must fail in one line with exit
+code 2 while the graph keeps running); then the bag is read with mcap's reader and mcap_ros2's decoder.
+"""
+
+from __future__ import annotations
+
+import asyncio
+import json
+import math
+import os
+import socket
+import struct
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+pytest.importorskip("rclpy")
+pytest.importorskip("haql_msgs")
+websockets = pytest.importorskip("websockets")
+
+from smallmap import GEOMETRY, write_small_map
+
+pytestmark = pytest.mark.timeout(240)
+
+SEED, EPISODES, CAP, PARTICLES = 3, 4, 150, 2000
+WANTED = ("/sonar", "/odom", "/mcl_pose")
+SUBPROTOCOLS = ["foxglove.sdk.v1", "foxglove.websocket.v1"]
+"""What the Foxglove app offers. foxglove-sdk 0.30.3 accepts only ``foxglove.sdk.v1``: the Foxglove WebSocket
+protocol (``foxglove.websocket.v1``) under its new name, the same messages (README, "Live view")."""
+
+
+def _free_port() -> int:
+    with socket.socket() as s:
+        s.bind(("127.0.0.1", 0))
+        return s.getsockname()[1]
+
+
+def _decoder(channel: dict):
+    from mcap.records import Schema
+    from mcap_ros2.decoder import DecoderFactory
+
+    schema = Schema(id=1, name=channel["schemaName"], encoding=channel["schemaEncoding"],
+                    data=channel["schema"].encode())
+    return DecoderFactory().decoder_for(channel["encoding"], schema)
+
+
+async def _client(port: int, deadline: float) -> tuple[dict, dict]:
+    """Connect, collect the advertised channels, subscribe to WANTED, decode one message of each."""
+    uri = f"ws://127.0.0.1:{port}"
+    while True:
+        try:
+            ws = await websockets.connect(uri, subprotocols=SUBPROTOCOLS, max_size=None)
+            break
+        except OSError:
+            if time.monotonic() > deadline:
+                raise
+            await asyncio.sleep(0.2)
+    channels: dict[int, dict] = {}
+    subscribed: dict[int, str] = {}
+    decoded: dict[str, object] = {}
+    async with ws:
+        assert ws.subprotocol == "foxglove.sdk.v1"
+        while len(decoded) < len(WANTED):
+            if time.monotonic() > deadline:
+                raise AssertionError(f"only decoded {sorted(decoded)}; channels {[c['topic'] for c in channels.values()]}")
+            try:
+                frame = await asyncio.wait_for(ws.recv(), timeout=1.0)
+            except asyncio.TimeoutError:
+                continue
+            if isinstance(frame, str):
+                msg = json.loads(frame)
+                if msg.get("op") == "advertise":
+                    new = []
+                    for ch in msg["channels"]:
+                        channels[ch["id"]] = ch
+                        if ch["topic"] in WANTED and ch["id"] not in subscribed.values():
+                            sid = len(subscribed) + 1
+                            subscribed[sid] = ch["id"]
+                            new.append({"id": sid, "channelId": ch["id"]})
+                    if new:
+                        await ws.send(json.dumps({"op": "subscribe", "subscriptions": new}))
+                continue
+            opcode, sid, log_time = struct.unpack_from("<BIQ", frame)
+            assert opcode == 1  # MessageData
+            ch = channels[subscribed[sid]]
+            decoded.setdefault(ch["topic"], (_decoder(ch)(frame[13:]), log_time, ch))
+    return {c["topic"]: c for c in channels.values()}, decoded
+
+
+@pytest.fixture(scope="module")
+def live_run(tmp_path_factory):
+    tmp = tmp_path_factory.mktemp("live")
+    y = write_small_map(tmp / "map")
+    bag = tmp / "bags" / "run.mcap"
+    port = _free_port()
+    cmd = [sys.executable, "-m", "haql_learner.cli.launcher", "--algorithms", "haql", "--sessions", "1",
+           "--episodes", str(EPISODES), "--acceleration-episode", "3", "--max-steps", str(CAP), "--seed", str(SEED),
+           "--map", str(y), "--particles", str(PARTICLES), "--bag", str(bag), "--timeout", "30",
+           "--set", "visit_threshold=1.0", "--live", "--live-port", str(port)]
+    for k, v in GEOMETRY.items():
+        cmd += ["--set", f"{k}={v}"]
+    launch = subprocess.Popen(cmd, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    out: dict = {"bag": bag, "port": port}
+    try:
+        first = launch.stdout.readline()  # "haql-launch: run NAME, ROS_DOMAIN_ID=N, ..." (before any node starts)
+        domain = first.split("ROS_DOMAIN_ID=")[1].split(",")[0]
+        out["channels"], out["decoded"] = asyncio.run(_client(port, time.monotonic() + 120))
+        # Bad input against the running graph: the live node's own port checks and topic names.
+        env = dict(os.environ, ROS_DOMAIN_ID=domain, ROS_AUTOMATIC_DISCOVERY_RANGE="LOCALHOST")
+        live = [sys.executable, "-m", "haql_ros.live", "--ros-args"]
+        out["taken"] = subprocess.run(live + ["-p", f"port:={port}"], env=env, capture_output=True, text=True,
+                                      timeout=60)
+        out["unknown"] = subprocess.run(live + ["-p", "port:=0", "-p", "topics:=[/sonar,/no_such_topic]",
+                                                "-p", "topic_timeout:=2.0"], env=env, capture_output=True,
+                                        text=True, timeout=60)
+        out["running_after"] = launch.poll() is None
+        stdout, stderr = launch.communicate(timeout=200)
+    finally:
+        if launch.poll() is None:
+            launch.kill()
+            launch.communicate()
+    out["rc"], out["stdout"], out["stderr"] = launch.returncode, first + stdout, stderr
+    return out
+
+
+def _bag(bag: Path, topics):
+    from mcap.reader import make_reader
+    from mcap_ros2.decoder import DecoderFactory
+
+    out = {t: [] for t in topics}
+    with open(bag, "rb") as f:
+        for _, channel, message, msg in make_reader(f, decoder_factories=[DecoderFactory()]).iter_decoded_messages(
+                topics=list(topics)):
+            out[channel.topic].append((message.log_time, msg))
+    return out
+
+
+def _ns(stamp) -> int:
+    return int(stamp.sec) * 10**9 + int(stamp.nanosec)
+
+
+def _yaw(q) -> float:
+    return math.atan2(2 * (q.w * q.z + q.x * q.y), 1 - 2 * (q.y * q.y + q.z * q.z))
+
+
+def _pose(t) -> tuple[float, float, float]:
+    return t.transform.translation.x, t.transform.translation.y, _yaw(t.transform.rotation)
+
+
+def _compose(a, b):
+    c, s = math.cos(a[2]), math.sin(a[2])
+    return a[0] + c * b[0] - s * b[1], a[1] + s * b[0] + c * b[1], a[2] + b[2]
+
+
+def test_run_finished_and_live_view_served_cdr(live_run):
+    """The graph ran to the end; the client saw the channels with ros2msg schemas and decoded the raw CDR."""
+    assert live_run["rc"] == 0, live_run["stdout"] + live_run["stderr"]
+    ch = live_run["channels"]
+    for topic, type_name in (("/sonar", "haql_msgs/msg/SonarArray"), ("/odom", "nav_msgs/msg/Odometry"),
+                             ("/mcl_pose", "geometry_msgs/msg/PoseWithCovarianceStamped")):
+        assert ch[topic]["encoding"] == "cdr" and ch[topic]["schemaEncoding"] == "ros2msg"
+        assert ch[topic]["schemaName"] == type_name
+    dec = live_run["decoded"]
+    sonar, odom, pose = dec["/sonar"][0], dec["/odom"][0], dec["/mcl_pose"][0]
+    assert len(sonar.ranges) == 8 and all(sonar.min_range <= r <= sonar.max_range for r in sonar.ranges)
+    assert sonar.header.frame_id == "base_link" and odom.header.frame_id == "odom"
+    assert odom.child_frame_id == "base_link" and pose.header.frame_id == "map"
+    assert all(math.isfinite(v) for v in (odom.pose.pose.position.x, pose.pose.pose.position.y))
+
+
+def test_bad_input_one_line_exit_2_graph_keeps_running(live_run):
+    """A taken port and an unknown topic: one line each, exit code 2, and the run still finished cleanly."""
+    for key, words in (("taken", "port"), ("unknown", "/no_such_topic")):
+        r = live_run[key]
+        assert r.returncode == 2, (key, r.stdout, r.stderr)
+        lines = [s for s in r.stderr.splitlines() if s.strip()]
+        assert len(lines) == 1 and lines[0].startswith("live: error: ") and words in lines[0], r.stderr
+        assert "Traceback" not in r.stderr
+    assert live_run["running_after"] and live_run["rc"] == 0
+
+
+def test_tf_tree_chains_map_odom_base_link_and_equals_the_estimate(live_run):
+    """Every mcl_pose stamp has map -> odom (mcl) and odom -> base_link (simulator); composed = the estimate."""
+    from haql_sim.robot import SONAR_MOUNTS
+
+    data = _bag(live_run["bag"], ["/tf", "/tf_static", "/mcl_pose", "/ground_truth"])
+    edges: dict[tuple[str, str], dict[int, tuple]] = {}
+    for _, msg in data["/tf"]:
+        for t in msg.transforms:
+            edges.setdefault((t.header.frame_id, t.child_frame_id), {})[_ns(t.header.stamp)] = _pose(t)
+    assert set(edges) == {("odom", "base_link"), ("map", "odom"), ("map", "base_link_truth")}
+    poses = {_ns(m.header.stamp): m.pose.pose for _, m in data["/mcl_pose"]}
+    assert len(poses) > EPISODES * 5
+    assert set(edges[("map", "odom")]) == set(poses)
+    for stamp, p in poses.items():
+        assert stamp in edges[("odom", "base_link")]
+        x, y, th = _compose(edges[("map", "odom")][stamp], edges[("odom", "base_link")][stamp])
+        assert math.isclose(x, p.position.x, abs_tol=1e-9) and math.isclose(y, p.position.y, abs_tol=1e-9)
+        assert abs(math.remainder(th - _yaw(p.orientation), 2 * math.pi)) < 1e-9
+    for _, m in data["/ground_truth"]:
+        truth = edges[("map", "base_link_truth")][_ns(m.header.stamp)]
+        np.testing.assert_allclose(truth[:2], [m.pose.pose.position.x, m.pose.pose.position.y], atol=1e-12)
+    static = [t for _, m in data["/tf_static"] for t in m.transforms]
+    assert [(t.header.frame_id, t.child_frame_id) for t in static] == [("base_link", f"sonar_{k}") for k in range(8)]
+    np.testing.assert_allclose([_pose(t) for t in static], SONAR_MOUNTS, atol=1e-6)  # float32 mounts in SonarArray
+
+
+def test_heuristic_arrows_match_the_heuristic_message_cell_for_cell(live_run):
+    """scene/heuristic after the heuristic: one ARROW per defined cell (id = cell), centred, along its direction."""
+    data = _bag(live_run["bag"], ["/heuristic", "/scene/heuristic", "/scene/policy", "/greedy_policy",
+                                  "/scene/walls", "/scene/sonar"])
+    assert len(data["/heuristic"]) == 1
+    h = data["/heuristic"][0][1]
+    d = np.asarray(h.direction, dtype=np.float64).reshape(h.rows, h.cols)
+    assert np.isfinite(d).sum() > 3
+    arrays = [m for _, m in data["/scene/heuristic"]]
+    assert arrays
+    for arr in arrays:
+        arrows = {m.id: m for m in arr.markers if m.action == 0}
+        assert sorted(arrows) == np.flatnonzero(np.isfinite(d.ravel())).tolist()
+        for cell, m in arrows.items():
+            iy, ix = divmod(cell, h.cols)
+            a, b = m.points
+            cx, cy = h.origin_x + (ix + 0.5) * h.cell_size, h.origin_y + (iy + 0.5) * h.cell_size
+            assert math.isclose((a.x + b.x) / 2, cx, abs_tol=1e-6) and math.isclose((a.y + b.y) / 2, cy, abs_tol=1e-6)
+            assert abs(math.remainder(math.atan2(b.y - a.y, b.x - a.x) - d.flat[cell], 2 * math.pi)) < 1e-9
+            assert m.header.frame_id == "map" and m.type == 0  # ARROW
+    # the learned policy and the rest of the scene are there too
+    assert data["/greedy_policy"] and data["/scene/policy"]
+    last = data["/greedy_policy"][-1][1]
+    assert len(last.greedy_action) == h.rows * h.cols * last.heading_sectors
+    walls = data["/scene/walls"][-1][1].markers[0]
+    assert walls.type == 6 and len(walls.points) == 50 * 50 - 46 * 46  # the small map's two-pixel border
+    cones = data["/scene/sonar"][-1][1].markers[0]
+    assert cones.header.frame_id == "base_link" and len(cones.points) == 8 * 4 * 3
