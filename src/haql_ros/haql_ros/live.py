@@ -6,12 +6,13 @@ Open Foxglove, "Open connection", "Foxglove WebSocket", ``ws://localhost:8765`` 
 ``topics`` parameter) becomes a channel with message encoding ``cdr`` and the type's complete ``ros2msg``
 schema (:func:`haql_ros.msgdefs.full_definition`, the text ``ros2 bag record`` writes), and each message is
 passed on as the CDR bytes DDS delivered (raw subscriptions, never deserialized or re-serialized), with its
-DDS receive time as log time. Nothing is sent to a channel no client subscribed to.
+DDS receive time as log time.
 
-It stays out of the lockstep loop: the subscriptions belong to an inner node that no executor spins, and a
-timer takes every queued message of every topic ``batch_period`` s after the last pass (one wake-up per
-batch, however fast the graph runs). Latched topics (transient local: ``map``, ``heuristic``, ``/tf_static``)
-keep their last message, sent again when a client subscribes.
+It stays out of the lockstep loop: as foxglove_bridge, it subscribes to a ROS topic only while a client is
+subscribed to its channel (no client, no ROS subscription: the graph publishes exactly as without the node);
+the subscriptions belong to an inner node that no executor spins, and a timer takes every queued message of
+every topic each ``batch_period`` s (one wake-up per batch, however fast the graph runs). A subscription to a
+latched topic (transient local: ``map``, ``heuristic``, ``/tf_static``) gets its last message from DDS.
 
 Parameters (read-only, :func:`haql_ros.params.declare_config`): ``port`` (8765; 0 = any free port, printed),
 ``host`` (127.0.0.1), ``topics`` (empty = every topic), ``exclude`` (regex, full match), ``topic_timeout``
@@ -25,12 +26,12 @@ from __future__ import annotations
 import re
 import sys
 import time
+from collections import deque
 from typing import Dict, List
 
 import rclpy
 from haql_core.params import Param
 from rclpy.clock import Clock, ClockType
-from rclpy.qos import DurabilityPolicy
 
 from haql_ros.intake import take_queued
 from haql_ros.msgdefs import DefinitionNotFound, full_definition
@@ -60,15 +61,22 @@ def live_parameters() -> dict:
     }
 
 
-class _Listener:
-    """foxglove ServerListener: remember subscriptions to latched channels (re-sent from the node's thread)."""
+def _listener_class():
+    from foxglove.websocket import ServerListener
 
-    def __init__(self) -> None:
-        self.pending: set = set()
+    class Listener(ServerListener):
+        """Queue the clients' (un)subscriptions; the node's timer acts on them (foxglove calls from its thread)."""
 
-    def on_subscribe(self, client, channel) -> None:  # noqa: ARG002 - foxglove's signature
-        cid = channel.id
-        self.pending.add(cid() if callable(cid) else cid)
+        def __init__(self) -> None:
+            self.events: deque = deque()
+
+        def on_subscribe(self, client, channel) -> None:  # noqa: ARG002 - foxglove's signature
+            self.events.append((str(channel.topic), +1))
+
+        def on_unsubscribe(self, client, channel) -> None:  # noqa: ARG002
+            self.events.append((str(channel.topic), -1))
+
+    return Listener
 
 
 class LiveView(ConfigNode):
@@ -98,7 +106,7 @@ class LiveView(ConfigNode):
 
         self._fg = foxglove
         self.fg_context = foxglove.Context()
-        self.listener = _Listener()
+        self.listener = _listener_class()()
         host, port = str(p["host"]), int(p["port"])
         try:
             self.server = foxglove.start_server(name="haql", host=host, port=port, context=self.fg_context,
@@ -113,8 +121,9 @@ class LiveView(ConfigNode):
         self.intake = rclpy.create_node(f"{self.get_name()}_intake", context=self.context,
                                         start_parameter_services=False)
         self.channels: Dict[str, object] = {}
+        self.types: Dict[str, tuple] = {}  # topic -> (message class, subscription QoS)
         self.subs: Dict[str, object] = {}
-        self.latched: Dict[str, tuple] = {}  # topic -> (channel, last bytes, log time) of transient-local topics
+        self.client_count: Dict[str, int] = {}  # topic -> subscribed clients
         self._skipped: Dict[str, str] = {}
         self._t0 = time.monotonic()
         steady = Clock(clock_type=ClockType.STEADY_TIME)
@@ -127,7 +136,7 @@ class LiveView(ConfigNode):
     # -- discovery ------------------------------------------------------------------------------
     def _scan(self) -> None:
         for topic, types in self.get_topic_names_and_types():
-            if topic in self.subs or topic in self._skipped:
+            if topic in self.channels or topic in self._skipped:
                 continue
             if self.wanted:
                 if topic not in self.wanted:
@@ -137,7 +146,7 @@ class LiveView(ConfigNode):
             publishers = [e for e in self.get_publishers_info_by_topic(topic) if e.node_name != self.intake.get_name()]
             if publishers:
                 self._serve(topic, types[0], publishers)
-        missing = [t for t in self.wanted if t not in self.subs and t not in self._skipped]
+        missing = [t for t in self.wanted if t not in self.channels and t not in self._skipped]
         if missing and time.monotonic() - self._t0 > self.topic_timeout:
             known = sorted(t for t, _ in self.get_topic_names_and_types())
             raise UsageError(f"parameter topics: no such topic on the graph after {self.topic_timeout:g} s: "
@@ -155,14 +164,26 @@ class LiveView(ConfigNode):
         self.channels[topic] = self._fg.Channel(topic, schema=schema, message_encoding="cdr",
                                               context=self.fg_context)
         offered = [e.qos_profile for e in publishers]
-        qos = adapt_request_to_offers(offered, depth=self.qos_depth)
-        self.subs[topic] = self.intake.create_subscription(msg_type, topic, lambda _m: None, qos, raw=True)
-        if qos.durability == DurabilityPolicy.TRANSIENT_LOCAL:
-            self.latched[topic] = (self.channels[topic], None, 0)
+        self.types[topic] = (msg_type, adapt_request_to_offers(offered, depth=self.qos_depth))
         print(f"live: serving {topic} [{type_name}]", flush=True)  # stdout: stderr is for the one error line
 
     # -- forwarding -----------------------------------------------------------------------------
+    def _follow_clients(self) -> None:
+        """Create the ROS subscription of a channel at its first client, destroy it after its last."""
+        while self.listener.events:
+            topic, delta = self.listener.events.popleft()
+            if topic not in self.types:
+                continue
+            n = self.client_count.get(topic, 0) + delta
+            self.client_count[topic] = max(n, 0)
+            if n > 0 and topic not in self.subs:
+                msg_type, qos = self.types[topic]
+                self.subs[topic] = self.intake.create_subscription(msg_type, topic, lambda _m: None, qos, raw=True)
+            elif n <= 0 and topic in self.subs:
+                self.intake.destroy_subscription(self.subs.pop(topic))
+
     def _forward(self) -> None:
+        self._follow_clients()
         for topic, sub in self.subs.items():
             taken = take_queued(sub, self.qos_depth, raw=True)
             if not taken:
@@ -171,14 +192,6 @@ class LiveView(ConfigNode):
             for data, info in taken:
                 t = int(info.get("received_timestamp", 0) or 0) or time.time_ns()
                 channel.log(data, log_time=t)
-            if topic in self.latched:
-                data, info = taken[-1]
-                self.latched[topic] = (channel, data, int(info.get("received_timestamp", 0) or 0))
-        if self.listener.pending:
-            ids, self.listener.pending = self.listener.pending, set()
-            for channel, data, t in self.latched.values():
-                if data is not None and channel.id() in ids:
-                    channel.log(data, log_time=t or time.time_ns())
 
     def on_shutdown(self) -> None:
         """Stop the server, close the channels (called by haql_ros.node_main.run_node)."""
