@@ -71,7 +71,8 @@ class Client(threading.Thread):
                 if isinstance(frame, str):
                     msg = json.loads(frame)
                     if msg.get("op") == "advertise":
-                        new = [{"id": c["id"], "channelId": c["id"]} for c in msg["channels"] if c["id"] not in subscribed]
+                        new = [{"id": c["id"], "channelId": c["id"]} for c in msg["channels"]
+                               if c["id"] not in subscribed]
                         subscribed.update(c["channelId"] for c in new)
                         if new:
                             await ws.send(json.dumps({"op": "subscribe", "subscriptions": new}))

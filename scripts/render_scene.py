@@ -82,8 +82,17 @@ def main() -> int:
         return 2
     episode = a.episode or max(s.episode for _, s in steps)
     steps = [(lt, s) for lt, s in steps if s.episode == episode]
-    t_log, step = steps[min(len(steps) - 1, int(a.at * len(steps)))]
-    stamp = _ns(step.header.stamp)
+    # The moment: a scene/sonar message fired during the episode (the scene node publishes 4 times a second), so
+    # every marker drawn is one a visualiser shows at that moment.
+    by_stamp = {_ns(s.header.stamp): (lt, s) for lt, s in steps}
+    fired = [(lt, m) for lt, m in data["/scene/sonar"] if _ns(m.markers[0].header.stamp) in by_stamp]
+    if fired:
+        t_log, sonar_now = fired[min(len(fired) - 1, int(a.at * len(fired)))]
+        stamp = _ns(sonar_now.markers[0].header.stamp)
+        step = by_stamp[stamp][1]
+    else:
+        t_log, step = steps[min(len(steps) - 1, int(a.at * len(steps)))]
+        stamp, sonar_now = _ns(step.header.stamp), None
     tf = {}
     for _, msg in data["/tf"]:
         for tr in msg.transforms:
@@ -131,9 +140,8 @@ def main() -> int:
         if truth:
             xt = _apply(truth, outline)
             ax.plot(xt[:, 0], xt[:, 1], color="#777777", lw=1, ls="--", label="ground truth frame")
-        sonar = [s for lt, s in data["/scene/sonar"] if _ns(s.markers[0].header.stamp) <= stamp]
-        if sonar:
-            tri = np.array([[q.x, q.y] for q in sonar[-1].markers[0].points]).reshape(-1, 3, 2)
+        if sonar_now is not None:  # placed by the TF of its own stamp (= the moment's)
+            tri = np.array([[q.x, q.y] for q in sonar_now.markers[0].points]).reshape(-1, 3, 2)
             polys = [_apply(base, t) for t in tri]
             ax.add_collection(PolyCollection(polys, facecolor="#1a99ff", alpha=0.3, edgecolor="none"))
             ax.plot([], [], color="#1a99ff", lw=6, alpha=0.3, label="scene/sonar (as fired)")

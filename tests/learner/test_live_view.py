@@ -71,7 +71,8 @@ async def _client(port: int, deadline: float) -> tuple[dict, dict]:
         assert ws.subprotocol == "foxglove.sdk.v1"
         while len(decoded) < len(WANTED):
             if time.monotonic() > deadline:
-                raise AssertionError(f"only decoded {sorted(decoded)}; channels {[c['topic'] for c in channels.values()]}")
+                seen = [c["topic"] for c in channels.values()]
+                raise AssertionError(f"only decoded {sorted(decoded)}; channels {seen}")
             try:
                 frame = await asyncio.wait_for(ws.recv(), timeout=1.0)
             except asyncio.TimeoutError:

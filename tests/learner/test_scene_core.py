@@ -35,7 +35,8 @@ def test_greedy_policy_actions_and_directions():
     assert d.shape == (1, 2)
     assert math.isclose(d[0, 0], space.sector_centre(1)) and math.isnan(d[0, 1])
     q[0 * 4 + 2] = [-9.0, -0.5, -9.0, -9.0]  # now BACK from sector 2 (heading pi) is best: drives towards 0 rad
-    assert abs(math.remainder(greedy_directions(q, space)[0, 0] - (space.sector_centre(2) + math.pi), 2 * math.pi)) < 1e-12
+    back = greedy_directions(q, space)[0, 0] - (space.sector_centre(2) + math.pi)
+    assert abs(math.remainder(back, 2 * math.pi)) < 1e-12
 
 
 def test_walls_and_cones():

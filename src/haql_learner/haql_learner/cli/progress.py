@@ -1,5 +1,7 @@
-"""The progress bar of ``haql-launch`` and ``haql-main``: sessions and episodes done, the current episode's steps,
-actions/s and an ETA (tqdm), drawn on stderr only when it is a terminal (quiet in logs, CI and tests).
+"""The progress bar of ``haql-launch`` and ``haql-main`` (tqdm, on stderr only when it is a terminal).
+
+It shows the sessions and episodes done, the current episode's steps, actions/s and an ETA; it is quiet in logs,
+CI and tests.
 
 The launcher feeds it the learner node's progress line (``progress_file``: ``episode step episodes_done
 actions``). The ETA is tqdm's, from the episodes done so far: episodes differ in length by orders of magnitude
