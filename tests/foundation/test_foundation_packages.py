@@ -57,7 +57,7 @@ def test_wrong_names_give_one_line_errors_with_the_list():
     res = subprocess.run(["haql-ros2-run", "haql_ros", "recordr"], capture_output=True, text=True, timeout=60)
     assert res.returncode == 2
     assert res.stderr.strip().count("\n") == 0
-    assert "no executable 'recordr'" in res.stderr and "haql-bag-recover, haql-ros2-run, recorder" in res.stderr
+    assert "no executable 'recordr'" in res.stderr and "haql-bag-recover, haql-ros2-run, live, recorder" in res.stderr
     res = subprocess.run(["haql-ros2-run", "no_such_pkg", "x"], capture_output=True, text=True, timeout=60)
     assert res.returncode == 2 and "package 'no_such_pkg' not found" in res.stderr
 

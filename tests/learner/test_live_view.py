@@ -3,8 +3,8 @@
 One short graph run on the small map (real mcl node, 2,000 particles, ``haql-launch --live`` on a free port) serves
 every test of this module: while it runs a WebSocket client speaking the Foxglove WebSocket protocol subscribes and
 decodes ``sonar``, ``odom`` and ``mcl_pose`` with mcap_ros2's CDR decoder (from the advertised schemas, no rclpy),
-two more live nodes are started with a taken port and an unknown topic (each must fail in one line with exit
-code 2 while the graph keeps running); then the bag is read with mcap's reader and mcap_ros2's decoder.
+two more live nodes are started (first) with a taken port and an unknown topic (each must fail in one line
+with exit code 2 while the graph keeps running); then the bag is read with mcap's reader and mcap_ros2's decoder.
 """
 
 from __future__ import annotations
@@ -31,7 +31,7 @@ from smallmap import GEOMETRY, write_small_map
 
 pytestmark = pytest.mark.timeout(240)
 
-SEED, EPISODES, CAP, PARTICLES = 3, 4, 150, 2000
+SEED, EPISODES, CAP, PARTICLES = 3, 4, 250, 2000
 WANTED = ("/sonar", "/odom", "/mcl_pose")
 SUBPROTOCOLS = ["foxglove.sdk.v1", "foxglove.websocket.v1"]
 """What the Foxglove app offers. foxglove-sdk 0.30.3 accepts only ``foxglove.sdk.v1``: the Foxglove WebSocket
@@ -114,16 +114,20 @@ def live_run(tmp_path_factory):
     try:
         first = launch.stdout.readline()  # "haql-launch: run NAME, ROS_DOMAIN_ID=N, ..." (before any node starts)
         domain = first.split("ROS_DOMAIN_ID=")[1].split(",")[0]
-        out["channels"], out["decoded"] = asyncio.run(_client(port, time.monotonic() + 120))
-        # Bad input against the running graph: the live node's own port checks and topic names.
+        # Bad input while the graph starts: a taken port (held here) and an unknown topic; each live node must fail
+        # alone, the graph must go on.
         env = dict(os.environ, ROS_DOMAIN_ID=domain, ROS_AUTOMATIC_DISCOVERY_RANGE="LOCALHOST")
         live = [sys.executable, "-m", "haql_ros.live", "--ros-args"]
-        out["taken"] = subprocess.run(live + ["-p", f"port:={port}"], env=env, capture_output=True, text=True,
-                                      timeout=60)
+        with socket.socket() as held:
+            held.bind(("127.0.0.1", 0))
+            held.listen()
+            out["taken"] = subprocess.run(live + ["-p", f"port:={held.getsockname()[1]}"], env=env,
+                                          capture_output=True, text=True, timeout=120)
         out["unknown"] = subprocess.run(live + ["-p", "port:=0", "-p", "topics:=[/sonar,/no_such_topic]",
                                                 "-p", "topic_timeout:=2.0"], env=env, capture_output=True,
-                                        text=True, timeout=60)
+                                        text=True, timeout=120)
         out["running_after"] = launch.poll() is None
+        out["channels"], out["decoded"] = asyncio.run(_client(port, time.monotonic() + 120))
         stdout, stderr = launch.communicate(timeout=200)
     finally:
         if launch.poll() is None:
