@@ -49,8 +49,20 @@ def main() -> int:
     procs = []
     try:
         out = Path(tempfile.mkdtemp()) / "bench.mcap"
-        rec = subprocess.Popen(["haql-ros2-run", "haql_ros", "recorder", "--ros-args", "-p", f"output:={out}",
-                                "-p", "topics:=[/bench/sonar]"], env=env, stderr=open(out.with_suffix(".log"), "w"))
+        rec = subprocess.Popen(
+            [
+                "haql-ros2-run",
+                "haql_ros",
+                "recorder",
+                "--ros-args",
+                "-p",
+                f"output:={out}",
+                "-p",
+                "topics:=[/bench/sonar]",
+            ],
+            env=env,
+            stderr=open(out.with_suffix(".log"), "w"),
+        )
         procs.append(rec)
         pub = node.create_publisher(SonarArray, "/bench/sonar", LOSSLESS)
         wait_for_subscribers(pub, ex, 1, timeout_sec=30)
@@ -65,8 +77,10 @@ def main() -> int:
         with open(out, "rb") as fh:
             st = make_reader(fh).get_summary().statistics
         span = (st.message_end_time - st.message_start_time) / 1e9
-        print(f"recorder: {st.message_count}/{args.messages} SonarArray recorded, intake "
-              f"{st.message_count / span:,.0f} msgs/s (publisher loop {args.messages / pub_s:,.0f} msgs/s)")
+        print(
+            f"recorder: {st.message_count}/{args.messages} SonarArray recorded, intake "
+            f"{st.message_count / span:,.0f} msgs/s (publisher loop {args.messages / pub_s:,.0f} msgs/s)"
+        )
 
         echo = subprocess.Popen([sys.executable, str(ROOT / "tests/foundation/helpers/echo_node.py")], env=env)
         procs.append(echo)
@@ -86,8 +100,10 @@ def main() -> int:
             fut = client.call_async(req)
             ex.spin_until_future_complete(fut, timeout_sec=10)
             slow.append(time.perf_counter() - t)
-        print(f"service call (median of {len(fast)}): call_service {statistics.median(fast) * 1e3:.2f} ms, "
-              f"executor.spin_until_future_complete {statistics.median(slow) * 1e3:.2f} ms ({len(slow)} calls)")
+        print(
+            f"service call (median of {len(fast)}): call_service {statistics.median(fast) * 1e3:.2f} ms, "
+            f"executor.spin_until_future_complete {statistics.median(slow) * 1e3:.2f} ms ({len(slow)} calls)"
+        )
     finally:
         for p in procs:
             if p.poll() is None:

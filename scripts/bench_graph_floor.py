@@ -49,8 +49,10 @@ class NullSimulator(Node):
     def __init__(self):
         super().__init__("simulator")
         self.t_ns = 0
-        self.pubs = [self.create_publisher(t, n, RELIABLE) for t, n in
-                     ((Clock, "clock"), (SonarArray, "sonar"), (Odometry, "odom"), (Odometry, "ground_truth"))]
+        self.pubs = [
+            self.create_publisher(t, n, RELIABLE)
+            for t, n in ((Clock, "clock"), (SonarArray, "sonar"), (Odometry, "odom"), (Odometry, "ground_truth"))
+        ]
         self.create_service(ExecuteAction, "execute_action", self._on_execute)
 
     def _on_execute(self, request, response):
@@ -107,8 +109,12 @@ def _drive(actions: int) -> float:
     ex = SingleThreadedExecutor()
     ex.add_node(node)
     poses = set()
-    sub = node.create_subscription(PoseWithCovarianceStamped, "mcl_pose",
-                                   lambda m: poses.add((m.header.stamp.sec, m.header.stamp.nanosec)), RELIABLE)
+    sub = node.create_subscription(
+        PoseWithCovarianceStamped,
+        "mcl_pose",
+        lambda m: poses.add((m.header.stamp.sec, m.header.stamp.nanosec)),
+        RELIABLE,
+    )
     pub_step = node.create_publisher(LearningStep, "learning_step", LOSSLESS)
     execute = ServiceCaller(node, ExecuteAction, "execute_action", ex, 30.0)
     execute.wait_ready()
@@ -141,15 +147,22 @@ def main() -> int:
     procs = [subprocess.Popen([sys.executable, __file__, "--role", r]) for r in ("sim", "mcl")]
     tmp = Path(tempfile.mkdtemp(prefix="haql_floor_"))
     if args.recorder:
-        procs.append(subprocess.Popen(["haql-ros2-run", "haql_ros", "recorder", "--ros-args", "-p",
-                                       f"output:={tmp / 'floor.mcap'}"], stderr=open(tmp / "recorder.log", "w")))
+        procs.append(
+            subprocess.Popen(
+                ["haql-ros2-run", "haql_ros", "recorder", "--ros-args", "-p", f"output:={tmp / 'floor.mcap'}"],
+                stderr=open(tmp / "recorder.log", "w"),
+            )
+        )
     rclpy.init()
     try:
         if args.recorder:
             time.sleep(3.0)  # let the recorder discover the topics
         rate = _drive(args.actions)
-        print(f"transport floor ({'with' if args.recorder else 'without'} recorder): {args.actions} actions, "
-              f"{rate:.0f} actions/s ({1e3 / rate:.2f} ms per action)", flush=True)
+        print(
+            f"transport floor ({'with' if args.recorder else 'without'} recorder): {args.actions} actions, "
+            f"{rate:.0f} actions/s ({1e3 / rate:.2f} ms per action)",
+            flush=True,
+        )
     finally:
         rclpy.try_shutdown()
         for p in procs:
@@ -165,9 +178,11 @@ def main() -> int:
 
     geometry = {k: v for k, (v, _) in GEOMETRY_PARAMETERS.items()}
     mine = in_process_median(3, "q", 3, 1500, 0, 10000, "", geometry)
-    print(f"in-process driver (haql-robot-bench --arena paper, first half; median of 3 runs): "
-          f"{mine['actions_per_s']:.0f} actions/s; ceiling of the graph/in-process ratio with rclpy here: "
-          f"{rate / mine['actions_per_s']:.3f}")
+    print(
+        f"in-process driver (haql-robot-bench --arena paper, first half; median of 3 runs): "
+        f"{mine['actions_per_s']:.0f} actions/s; ceiling of the graph/in-process ratio with rclpy here: "
+        f"{rate / mine['actions_per_s']:.3f}"
+    )
     return 0
 
 

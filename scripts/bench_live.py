@@ -51,9 +51,11 @@ class Client(threading.Thread):
 
         while not self.stop:
             try:
-                ws = await websockets.connect(f"ws://127.0.0.1:{self.port}",
-                                              subprotocols=["foxglove.sdk.v1", "foxglove.websocket.v1"],
-                                              max_size=None)
+                ws = await websockets.connect(
+                    f"ws://127.0.0.1:{self.port}",
+                    subprotocols=["foxglove.sdk.v1", "foxglove.websocket.v1"],
+                    max_size=None,
+                )
                 break
             except OSError:
                 await asyncio.sleep(0.2)
@@ -71,8 +73,9 @@ class Client(threading.Thread):
                 if isinstance(frame, str):
                     msg = json.loads(frame)
                     if msg.get("op") == "advertise":
-                        new = [{"id": c["id"], "channelId": c["id"]} for c in msg["channels"]
-                               if c["id"] not in subscribed]
+                        new = [
+                            {"id": c["id"], "channelId": c["id"]} for c in msg["channels"] if c["id"] not in subscribed
+                        ]
                         subscribed.update(c["channelId"] for c in new)
                         if new:
                             await ws.send(json.dumps({"op": "subscribe", "subscriptions": new}))
@@ -94,8 +97,23 @@ def main() -> int:
     from haql_learner.cli.launcher import main as launch
     from haql_learner.cli.main_job import DEMO_GEOMETRY, DEMO_MAP
 
-    base = ["--algorithms", "q", "--sessions", "1", "--episodes", str(a.episodes), "--max-steps", str(a.max_steps),
-            "--seed", str(a.seed), "--particles", str(a.particles), "--map", str(DEMO_MAP), "--no-progress"]
+    base = [
+        "--algorithms",
+        "q",
+        "--sessions",
+        "1",
+        "--episodes",
+        str(a.episodes),
+        "--max-steps",
+        str(a.max_steps),
+        "--seed",
+        str(a.seed),
+        "--particles",
+        str(a.particles),
+        "--map",
+        str(DEMO_MAP),
+        "--no-progress",
+    ]
     base += [x for k, v in DEMO_GEOMETRY.items() for x in ("--set", f"{k}={v}")]
     rates: dict[str, list[float]] = {"bare": [], "scene": [], "live": [], "live+client": []}
     steps = set()
@@ -124,8 +142,11 @@ def main() -> int:
                 steps.add(tuple(g["steps"]))
                 rates[name].append(g["actions_per_s"])
                 got = f", client received {client.messages} messages ({client.bytes / 1e6:.1f} MB)" if client else ""
-                print(f"{name:11s} run {r}: {g['actions']} actions, {g['actions_per_s']:.0f} actions/s "
-                      f"(wall {time.perf_counter() - t:.0f} s){got}", flush=True)
+                print(
+                    f"{name:11s} run {r}: {g['actions']} actions, {g['actions_per_s']:.0f} actions/s "
+                    f"(wall {time.perf_counter() - t:.0f} s){got}",
+                    flush=True,
+                )
     for name, v in rates.items():
         print(f"{name:11s} median {statistics.median(v):.0f} actions/s  (runs {', '.join(f'{x:.0f}' for x in v)})")
     print(f"same steps per episode in every run: {'yes' if len(steps) == 1 else 'NO'} {sorted(steps)}")

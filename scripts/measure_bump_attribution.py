@@ -63,16 +63,24 @@ def one_session(seed: int, session: int, max_offset: float) -> dict:
         structure.failures[:] = fail
         edges0 = structure.passable(cfg.visit_threshold, cfg.min_moves)
         differ = int(np.sum(h.policy != h2.policy))
-        out.update(bumps=len(bumps), diagonal=sum(b[2] > max_offset for b in bumps), dropped=dropped,
-                   failure_records=int(fail.sum()), edges=int(edges0.sum()) // 2,
-                   edges_gained=int(np.sum(edges & ~edges0)) // 2, defined=h.defined_cells,
-                   defined_alt=h2.defined_cells, policy_states_differ=differ,
-                   undefined_to_defined=int(np.sum((h.policy == NO_ACTION) & (h2.policy != NO_ACTION))))
+        out.update(
+            bumps=len(bumps),
+            diagonal=sum(b[2] > max_offset for b in bumps),
+            dropped=dropped,
+            failure_records=int(fail.sum()),
+            edges=int(edges0.sum()) // 2,
+            edges_gained=int(np.sum(edges & ~edges0)) // 2,
+            defined=h.defined_cells,
+            defined_alt=h2.defined_cells,
+            policy_states_differ=differ,
+            undefined_to_defined=int(np.sum((h.policy == NO_ACTION) & (h2.policy != NO_ACTION))),
+        )
         raise _Stop
 
     try:
-        run_session(env, cfg, np.random.default_rng(lss), space=space, goal=goal, on_step=on_step,
-                    heuristic_provider=provider)
+        run_session(
+            env, cfg, np.random.default_rng(lss), space=space, goal=goal, on_step=on_step, heuristic_provider=provider
+        )
     except _Stop:
         pass
     finally:
@@ -93,10 +101,12 @@ def main() -> int:
         print(f"{k:7d} " + " ".join(f"{r[c]:14d}" for c in keys))
     tot = {c: sum(r[c] for r in rows) for c in keys}
     print("total   " + " ".join(f"{tot[c]:14d}" for c in keys))
-    print(f"bumps more than {a.max_offset:g} deg off a cardinal direction: {tot['diagonal']} of {tot['bumps']} "
-          f"({100 * tot['diagonal'] / max(tot['bumps'], 1):.1f} %); dropping their records gains "
-          f"{tot['edges_gained']} of {tot['edges']} passable edges and changes pi^H in "
-          f"{tot['policy_states_differ']} states ({tot['undefined_to_defined']} newly defined)")
+    print(
+        f"bumps more than {a.max_offset:g} deg off a cardinal direction: {tot['diagonal']} of {tot['bumps']} "
+        f"({100 * tot['diagonal'] / max(tot['bumps'], 1):.1f} %); dropping their records gains "
+        f"{tot['edges_gained']} of {tot['edges']} passable edges and changes pi^H in "
+        f"{tot['policy_states_differ']} states ({tot['undefined_to_defined']} newly defined)"
+    )
     return 0
 
 

@@ -16,8 +16,10 @@ from haql_sim.core import MacroAction, SimConfig, Simulator
 def measure(rule: str, episodes: int = 300, steps: int = 30, seed: int = 3) -> dict:
     rng = np.random.default_rng(seed)
     stops = blocked_one = blocked_both = 0
-    with Simulator(SimConfig(seed=seed, translation_stop=rule)) as sim, \
-            Simulator(SimConfig(seed=seed, translation_stop=rule, actuation_heading_std=0.0)) as probe:
+    with (
+        Simulator(SimConfig(seed=seed, translation_stop=rule)) as sim,
+        Simulator(SimConfig(seed=seed, translation_stop=rule, actuation_heading_std=0.0)) as probe,
+    ):
         for _ in range(episodes):
             sim.reset()
             for _ in range(steps):
@@ -38,6 +40,8 @@ def measure(rule: str, episodes: int = 300, steps: int = 30, seed: int = 3) -> d
 if __name__ == "__main__":
     for rule in ("contact", "turnable"):
         m = measure(rule)
-        print(f"{rule:9s}: {m['stops']} stopped translations; afterwards a turn blocked in {m['a turn blocked']} "
-              f"({100 * m['a turn blocked'] / max(m['stops'], 1):.1f} %), both turns in {m['both turns blocked']} "
-              f"({100 * m['both turns blocked'] / max(m['stops'], 1):.1f} %)")
+        print(
+            f"{rule:9s}: {m['stops']} stopped translations; afterwards a turn blocked in {m['a turn blocked']} "
+            f"({100 * m['a turn blocked'] / max(m['stops'], 1):.1f} %), both turns in {m['both turns blocked']} "
+            f"({100 * m['both turns blocked'] / max(m['stops'], 1):.1f} %)"
+        )

@@ -68,8 +68,17 @@ def main() -> int:
     from mcap.reader import make_reader
     from mcap_ros2.decoder import DecoderFactory
 
-    topics = ["/tf", "/scene/walls", "/scene/heuristic", "/scene/sonar", "/scene/path", "/scene/robot",
-              "/particle_cloud", "/learning_step", "/episode_summary"]
+    topics = [
+        "/tf",
+        "/scene/walls",
+        "/scene/heuristic",
+        "/scene/sonar",
+        "/scene/path",
+        "/scene/robot",
+        "/particle_cloud",
+        "/learning_step",
+        "/episode_summary",
+    ]
     data = {t: [] for t in topics}
     with open(a.bag, "rb") as f:
         for _, ch, m, msg in make_reader(f, decoder_factories=[DecoderFactory()]).iter_decoded_messages(topics=topics):
@@ -97,7 +106,10 @@ def main() -> int:
     for _, msg in data["/tf"]:
         for tr in msg.transforms:
             tf[(tr.header.frame_id, tr.child_frame_id, _ns(tr.header.stamp))] = (
-                tr.transform.translation.x, tr.transform.translation.y, _yaw(tr.transform.rotation))
+                tr.transform.translation.x,
+                tr.transform.translation.y,
+                _yaw(tr.transform.rotation),
+            )
 
     fig = plt.figure(figsize=(13, 7.2))
     gs = fig.add_gridspec(2, 2, width_ratios=[1.55, 1], height_ratios=[1, 1.1])
@@ -117,8 +129,12 @@ def main() -> int:
         arrows = [m for m in heur.markers if m.action == 0]
         for m in arrows:
             p0, p1 = m.points
-            ax.annotate("", xy=(p1.x, p1.y), xytext=(p0.x, p0.y),
-                        arrowprops=dict(arrowstyle="-|>", color="#d62728", alpha=0.75, lw=1.0))
+            ax.annotate(
+                "",
+                xy=(p1.x, p1.y),
+                xytext=(p0.x, p0.y),
+                arrowprops=dict(arrowstyle="-|>", color="#d62728", alpha=0.75, lw=1.0),
+            )
         ax.plot([], [], color="#d62728", label=f"scene/heuristic ({len(arrows)} cells)")
     path = _last_before(data["/scene/path"], t_log)
     if path is not None:
@@ -127,8 +143,16 @@ def main() -> int:
                 xy = np.array([[q.x, q.y] for q in m.points])
                 ax.plot(xy[:, 0], xy[:, 1], color="#e6b800", lw=2, label="scene/path (estimates)")
             if m.ns == "goal":
-                ax.add_patch(plt.Rectangle((m.pose.position.x - m.scale.x / 2, m.pose.position.y - m.scale.y / 2),
-                                           m.scale.x, m.scale.y, color="#2ca02c", alpha=0.35, label="goal"))
+                ax.add_patch(
+                    plt.Rectangle(
+                        (m.pose.position.x - m.scale.x / 2, m.pose.position.y - m.scale.y / 2),
+                        m.scale.x,
+                        m.scale.y,
+                        color="#2ca02c",
+                        alpha=0.35,
+                        label="goal",
+                    )
+                )
     m2o, o2b = tf.get(("map", "odom", stamp)), tf.get(("odom", "base_link", stamp))
     truth = tf.get(("map", "base_link_truth", stamp))
     robot = _last_before(data["/scene/robot"], t_log)
@@ -163,12 +187,28 @@ def main() -> int:
     ax2.legend(fontsize=8)
     ax3 = fig.add_subplot(gs[1, 1])
     ax3.axis("off")
-    fields = ["algorithm", "session", "episode", "step", "state", "action", "next_state", "reward",
-              "heuristic_active", "heuristic_action", "exploratory", "bumped"]
-    text = "\n".join([f"header.stamp: {stamp / 1e9:.3f} s"] + [f"{k}: {getattr(step, k)}" for k in fields] +
-                     [f"estimate: x {step.estimate.x:.3f}, y {step.estimate.y:.3f}, θ {step.estimate.theta:.3f}",
-                      f"ground_truth: x {step.ground_truth.x:.3f}, y {step.ground_truth.y:.3f}, "
-                      f"θ {step.ground_truth.theta:.3f}"])
+    fields = [
+        "algorithm",
+        "session",
+        "episode",
+        "step",
+        "state",
+        "action",
+        "next_state",
+        "reward",
+        "heuristic_active",
+        "heuristic_action",
+        "exploratory",
+        "bumped",
+    ]
+    text = "\n".join(
+        [f"header.stamp: {stamp / 1e9:.3f} s"]
+        + [f"{k}: {getattr(step, k)}" for k in fields]
+        + [
+            f"estimate: x {step.estimate.x:.3f}, y {step.estimate.y:.3f}, θ {step.estimate.theta:.3f}",
+            f"ground_truth: x {step.ground_truth.x:.3f}, y {step.ground_truth.y:.3f}, θ {step.ground_truth.theta:.3f}",
+        ]
+    )
     ax3.text(0.0, 1.0, text, va="top", family="monospace", fontsize=8)
     ax3.set_title("Raw Messages: /learning_step", loc="left")
     fig.suptitle(f"{a.bag.name}: the shipped Foxglove layout, drawn with matplotlib from the bag", fontsize=10)

@@ -72,23 +72,35 @@ def run_task(task: dict) -> list[dict]:
                 continue
             ck = Path(tmp) / "variant.npz"
             shutil.copy(prefix, ck)
-            cfg = replace(base, episodes=task["episodes"], heuristic_connectivity=conn, heuristic_tie_break=tie,
-                          eta=eta)
+            cfg = replace(
+                base, episodes=task["episodes"], heuristic_connectivity=conn, heuristic_tie_break=tie, eta=eta
+            )
             env = make_environment("sim", sim_seed, mcl_seed, particles, sim={"translation_stop": rule})
             try:
-                res = run_session(env, cfg, np.random.default_rng(lss), session=k, record_paths=(),
-                                  checkpoint=ck, resume=True)
+                res = run_session(
+                    env, cfg, np.random.default_rng(lss), session=k, record_paths=(), checkpoint=ck, resume=True
+                )
             finally:
                 env.close()
             for e in res.episodes:
-                rows.append({"variant": name, "translation_stop": rule, "session": k, "episode": e.episode,
-                             "steps": e.steps, "start_truth": list(e.start_truth)})
+                rows.append(
+                    {
+                        "variant": name,
+                        "translation_stop": rule,
+                        "session": k,
+                        "episode": e.episode,
+                        "steps": e.steps,
+                        "start_truth": list(e.start_truth),
+                    }
+                )
     return rows
 
 
 def _table(rows: list[dict]) -> list[str]:
-    out = ["| variant | HAQL mean, episodes 5-9 | per episode 5, 6, 7, 8, 9 | max | episodes > 300 | mean / T* |",
-           "|---|---|---|---|---|---|"]
+    out = [
+        "| variant | HAQL mean, episodes 5-9 | per episode 5, 6, 7, 8, 9 | max | episodes > 300 | mean / T* |",
+        "|---|---|---|---|---|---|",
+    ]
     for name, *_ in VARIANTS:
         mine = [dict(r, algorithm="haql") for r in rows if r["variant"] == name]
         if not mine:
@@ -99,8 +111,10 @@ def _table(rows: list[dict]) -> list[str]:
         ep59 = [r for r in mine if 5 <= r["episode"] <= 9]
         steps = np.array([r["steps"] for r in ep59], dtype=float)
         ratio = f"{pooled[0].ratio:.2f}" if pooled else "n/a"
-        out.append(f"| {name} | {steps.mean():.1f} | {', '.join(f'{per.get(e, math.nan):.0f}' for e in range(5, 10))}"
-                   f" | {int(steps.max())} | {int((steps > 300).sum())} | {ratio} |")
+        out.append(
+            f"| {name} | {steps.mean():.1f} | {', '.join(f'{per.get(e, math.nan):.0f}' for e in range(5, 10))}"
+            f" | {int(steps.max())} | {int((steps > 300).sum())} | {ratio} |"
+        )
     return out
 
 
@@ -120,9 +134,19 @@ def main(argv=None) -> int:
     out.mkdir(parents=True, exist_ok=True)
     chosen = [VARIANTS[int(i) - 1] for i in a.variants.split(",") if i.strip()] if a.variants else VARIANTS
     rules = sorted({v[1] for v in chosen})
-    tasks = [{"session": k, "seed": a.seed, "rule": r, "particles": a.particles, "episodes": a.episodes,
-              "acceleration_episode": a.acceleration_episode, "variants": chosen}
-             for k in range(a.sessions) for r in rules]
+    tasks = [
+        {
+            "session": k,
+            "seed": a.seed,
+            "rule": r,
+            "particles": a.particles,
+            "episodes": a.episodes,
+            "acceleration_episode": a.acceleration_episode,
+            "variants": chosen,
+        }
+        for k in range(a.sessions)
+        for r in rules
+    ]
     from tqdm import tqdm
 
     t0 = time.perf_counter()
@@ -133,22 +157,38 @@ def main(argv=None) -> int:
     wall = time.perf_counter() - t0
     for rule in rules:  # V*, T* per stop rule (the kinematics differ)
         mine = [dict(r, algorithm="haql") for r in rows if r["translation_stop"] == rule]
-        data = RunData(episodes=[dict(r, start_truth=tuple(r["start_truth"])) for r in mine],
-                       settings={"translation_stop": rule})
+        data = RunData(
+            episodes=[dict(r, start_truth=tuple(r["start_truth"])) for r in mine], settings={"translation_stop": rule}
+        )
         add_optimum(data)
         for r, m in zip([r for r in rows if r["translation_stop"] == rule], data.episodes, strict=True):
             r["optimal_steps"], r["epsilon_greedy_steps"] = m.get("optimal_steps"), m.get("epsilon_greedy_steps")
     rows.sort(key=lambda r: (r["variant"], r["session"], r["episode"]))
     with open(out / "ablation.csv", "w", newline="") as f:
-        keys = ["variant", "translation_stop", "session", "episode", "steps", "start_x", "start_y", "start_theta",
-                "optimal_steps", "epsilon_greedy_steps"]
+        keys = [
+            "variant",
+            "translation_stop",
+            "session",
+            "episode",
+            "steps",
+            "start_x",
+            "start_y",
+            "start_theta",
+            "optimal_steps",
+            "epsilon_greedy_steps",
+        ]
         w = csv.DictWriter(f, fieldnames=keys, extrasaction="ignore")
         w.writeheader()
         for r in rows:
             w.writerow({**r, **dict(zip(("start_x", "start_y", "start_theta"), r["start_truth"]))})
-    lines = [f"# Robot heuristic ablation (issue 12): {a.sessions} HAQL sessions, seed {a.seed}, episodes 1-4 shared "
-             "per stop rule", "", *_table(rows), "",
-             f"{len(tasks)} session prefixes and {len(rows)} episodes in {wall:.0f} s on {a.workers} workers."]
+    lines = [
+        f"# Robot heuristic ablation (issue 12): {a.sessions} HAQL sessions, seed {a.seed}, episodes 1-4 shared "
+        "per stop rule",
+        "",
+        *_table(rows),
+        "",
+        f"{len(tasks)} session prefixes and {len(rows)} episodes in {wall:.0f} s on {a.workers} workers.",
+    ]
     if a.compare:
         ref = {}
         for js in sorted((Path(a.compare) / "sessions").glob("haql_*.json")):
@@ -159,8 +199,11 @@ def main(argv=None) -> int:
             if r["variant"] == DEFAULT:
                 mine.setdefault(r["session"], {})[r["episode"]] = r["steps"]
         same = [k for k in mine if k in ref and [mine[k][e] for e in sorted(mine[k])] == ref[k]]
-        lines += ["", f"Default variant against {a.compare}: {len(same)} of {len(mine)} sessions identical "
-                  f"episode for episode ({len([k for k in mine if k in ref])} compared)."]
+        lines += [
+            "",
+            f"Default variant against {a.compare}: {len(same)} of {len(mine)} sessions identical "
+            f"episode for episode ({len([k for k in mine if k in ref])} compared).",
+        ]
     (out / "ablation.md").write_text("\n".join(lines) + "\n")
     print("\n".join(lines))
     return 0

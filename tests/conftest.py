@@ -72,5 +72,6 @@ def pytest_sessionfinish(session, exitstatus):
     """
     tool = shutil.which("fastdds")
     if tool:
-        subprocess.run([tool, "shm", "clean"], stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL,
-                       timeout=60, check=False)
+        subprocess.run(
+            [tool, "shm", "clean"], stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL, timeout=60, check=False
+        )

@@ -41,8 +41,14 @@ class NodeProcess:
         self.name = name
         self.log_path = log_path
         self._log = open(log_path, "wb")
-        self.proc = subprocess.Popen(self.argv, env=env, stdout=self._log, stderr=subprocess.STDOUT,
-                                     stdin=subprocess.DEVNULL, start_new_session=True)
+        self.proc = subprocess.Popen(
+            self.argv,
+            env=env,
+            stdout=self._log,
+            stderr=subprocess.STDOUT,
+            stdin=subprocess.DEVNULL,
+            start_new_session=True,
+        )
         self.pid = self.proc.pid
 
     @property
@@ -112,8 +118,12 @@ class RosTestEnv:
         self.log_dir.mkdir(parents=True, exist_ok=True)
         self._lease: Optional[DomainLease] = claim_domain_id()
         self.domain_id = self._lease.domain_id
-        self.env = dict(os.environ, ROS_DOMAIN_ID=str(self.domain_id),
-                        ROS_AUTOMATIC_DISCOVERY_RANGE="LOCALHOST", PYTHONUNBUFFERED="1")
+        self.env = dict(
+            os.environ,
+            ROS_DOMAIN_ID=str(self.domain_id),
+            ROS_AUTOMATIC_DISCOVERY_RANGE="LOCALHOST",
+            PYTHONUNBUFFERED="1",
+        )
         self.context = Context()
         from haql_ros.qos import use_dds_profiles
 
@@ -143,39 +153,51 @@ class RosTestEnv:
         return self.start([sys.executable, str(HELPERS / script), *args], name=name or Path(script).stem)
 
     # -- waits ----------------------------------------------------------------------------------
-    def wait_until(self, condition: Callable[[], bool], what: str, timeout: float = 20.0,
-                   watch: Sequence[NodeProcess] = ()) -> None:
+    def wait_until(
+        self, condition: Callable[[], bool], what: str, timeout: float = 20.0, watch: Sequence[NodeProcess] = ()
+    ) -> None:
         """Spin the in-test node until ``condition()``; fail on timeout or if a watched process dies."""
         watch = list(watch) or [p for p in self.processes if p.alive()]
         deadline = time.monotonic() + timeout
         while not condition():
             for p in watch:
                 if not p.alive():
-                    raise HarnessError(f"{p.name} exited with code {p.returncode} while waiting for "
-                                       f"{what}\n--- {p.name} log ---\n{p.log(40)}")
+                    raise HarnessError(
+                        f"{p.name} exited with code {p.returncode} while waiting for "
+                        f"{what}\n--- {p.name} log ---\n{p.log(40)}"
+                    )
             if time.monotonic() > deadline:
                 logs = "\n".join(f"--- {p.name} log ---\n{p.log(20)}" for p in self.processes)
                 raise HarnessError(f"timed out after {timeout:g} s waiting for {what}\n{logs}")
             self.executor.spin_once(timeout_sec=0.02)
 
-    def wait_for_service(self, srv_type: Any, name: str, timeout: float = 20.0,
-                         watch: Sequence[NodeProcess] = ()):
+    def wait_for_service(self, srv_type: Any, name: str, timeout: float = 20.0, watch: Sequence[NodeProcess] = ()):
         """Create a client for ``name`` and wait until the service is available; return the client."""
         client = self.node.create_client(srv_type, name)
         self.wait_until(client.service_is_ready, f"service {name}", timeout, watch)
         return client
 
-    def wait_for_subscription_match(self, publisher, count: int = 1, timeout: float = 20.0,
-                                    watch: Sequence[NodeProcess] = ()) -> None:
+    def wait_for_subscription_match(
+        self, publisher, count: int = 1, timeout: float = 20.0, watch: Sequence[NodeProcess] = ()
+    ) -> None:
         """Wait until ``publisher`` (of the in-test node) is matched with ``count`` subscriptions."""
-        self.wait_until(lambda: publisher.get_subscription_count() >= count,
-                        f"{count} subscription(s) on {publisher.topic_name}", timeout, watch)
+        self.wait_until(
+            lambda: publisher.get_subscription_count() >= count,
+            f"{count} subscription(s) on {publisher.topic_name}",
+            timeout,
+            watch,
+        )
 
-    def wait_for_publisher_match(self, subscription, count: int = 1, timeout: float = 20.0,
-                                 watch: Sequence[NodeProcess] = ()) -> None:
+    def wait_for_publisher_match(
+        self, subscription, count: int = 1, timeout: float = 20.0, watch: Sequence[NodeProcess] = ()
+    ) -> None:
         """Wait until ``subscription`` (of the in-test node) is matched with ``count`` publishers."""
-        self.wait_until(lambda: subscription.get_publisher_count() >= count,
-                        f"{count} publisher(s) on {subscription.topic_name}", timeout, watch)
+        self.wait_until(
+            lambda: subscription.get_publisher_count() >= count,
+            f"{count} publisher(s) on {subscription.topic_name}",
+            timeout,
+            watch,
+        )
 
     def collect(self, msg_type: Any, topic: str, qos: Any = 10) -> "Collected":
         """Subscribe ``topic`` on the in-test node; return the list that receives every message."""
@@ -208,8 +230,16 @@ def stderr_lines(text: str) -> List[str]:
 def assert_refused(cases: Sequence[tuple], env: Optional[Dict[str, str]] = None, timeout: float = 60.0) -> None:
     """Start every ``(argv, needle)`` at once; each must end by itself with exit 2, one stderr line, no traceback,
     that line containing ``needle``. (A command that accepted its bad input keeps running and fails here.)"""
-    procs = [(argv, needle, subprocess.Popen(list(argv), stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
-                                             env=env, stdin=subprocess.DEVNULL)) for argv, needle in cases]
+    procs = [
+        (
+            argv,
+            needle,
+            subprocess.Popen(
+                list(argv), stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, env=env, stdin=subprocess.DEVNULL
+            ),
+        )
+        for argv, needle in cases
+    ]
     failures = []
     for argv, needle, p in procs:
         try:

@@ -1,4 +1,5 @@
 """ament_python package haql_learner."""
+
 from setuptools import find_packages, setup
 
 PACKAGE = "haql_learner"

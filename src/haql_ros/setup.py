@@ -1,4 +1,5 @@
 """ament_python package haql_ros."""
+
 from setuptools import find_packages, setup
 
 PACKAGE = "haql_ros"

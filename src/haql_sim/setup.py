@@ -1,4 +1,5 @@
 """ament_python package haql_sim."""
+
 from pathlib import Path
 
 from setuptools import find_packages, setup

@@ -34,8 +34,22 @@ def map_file(tmp_path):
 
 
 def test_learn_json_contract_subprocess(map_file, capsys):
-    args = ["learn", "--map", str(map_file), "--algo", "haql", "--sessions", "3", "--episodes", "12",
-            "--accel-episode", "5", "--seed", "4", "--json"]
+    args = [
+        "learn",
+        "--map",
+        str(map_file),
+        "--algo",
+        "haql",
+        "--sessions",
+        "3",
+        "--episodes",
+        "12",
+        "--accel-episode",
+        "5",
+        "--seed",
+        "4",
+        "--json",
+    ]
     r = _run(*args)
     assert r.returncode == 0, r.stderr
     out = json.loads(r.stdout)
@@ -119,10 +133,7 @@ def test_bad_parameters_exit_2(map_file, bad, capsys):
 def test_unreachable_cells_warn(tmp_path, capsys):
     p = tmp_path / "w.txt"
     p.write_text("G.#.\n..#.\n")
-    assert (
-        main(["learn", "--map", str(p), "--episodes", "2", "--sessions", "1", "--json"])
-        == 0
-    )
+    assert main(["learn", "--map", str(p), "--episodes", "2", "--sessions", "1", "--json"]) == 0
     assert "warning" in capsys.readouterr().err
 
 
@@ -170,9 +181,7 @@ def test_fig61_writes_figures_and_numbers(tmp_path, capsys):
 
     # the map is fully explored after 20 episodes, so backpropagation reaches the BFS radius
     assert summary["structure"]["cells_known"] == summary["structure"]["free_cells"]
-    assert (
-        summary["backprop_1goal"]["iterations"] == GridWorld.load(p).goal_distance.max()
-    )
+    assert summary["backprop_1goal"]["iterations"] == GridWorld.load(p).goal_distance.max()
     assert summary["heuristic_vs_optimal"]["fraction_pi_H_optimal"] == 1.0
     # Fig. 5: "after 100 training steps" -- exactly 100, over as many episodes as that takes
     assert summary["structure"]["steps_short_run"] == 100
@@ -199,9 +208,7 @@ def test_learn_on_a_thin_wall_maze_is_auto_detected(tmp_path, capsys):
         == 0
     )
     out = json.loads(capsys.readouterr().out)
-    assert out["shortest_path_mean"] == pytest.approx(
-        (4 + 5 + 3 + 2 + 1) / 5
-    )  # 5 start cells
+    assert out["shortest_path_mean"] == pytest.approx((4 + 5 + 3 + 2 + 1) / 5)  # 5 start cells
     # after acceleration the learner follows the detour around the thin walls
     assert sum(out["mean_steps"][20:]) / 20 < 2 * out["shortest_path_mean"]
 

@@ -29,8 +29,9 @@ def test_grid_map_over_the_size_limit_needs_force(tmp_path, monkeypatch):
     assert r.returncode == 0, r.stderr  # 1,600 cells: far below the limit
     monkeypatch.setattr(cli, "MAX_MAP_CELLS", 1000)
     assert cli.main(["learn", "--map", str(m), "--sessions", "1", "--episodes", "1", "--max-steps", "10"]) == 2
-    assert cli.main(["learn", "--map", str(m), "--sessions", "1", "--episodes", "1", "--max-steps", "10",
-                     "--force"]) == 0
+    assert (
+        cli.main(["learn", "--map", str(m), "--sessions", "1", "--episodes", "1", "--max-steps", "10", "--force"]) == 0
+    )
 
 
 def test_unwritable_outputs_are_one_line(tmp_path):

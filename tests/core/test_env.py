@@ -15,9 +15,7 @@ def test_check_env_passes():
     env = gym.make(ENV_ID, world=W, render_mode="ansi")
     check_env(env.unwrapped)
     assert "R" in env.unwrapped.render()
-    assert (
-        gym.make(ENV_ID).unwrapped.world.rows == 25
-    )  # packaged Sec. 6.1 map by default
+    assert gym.make(ENV_ID).unwrapped.world.rows == 25  # packaged Sec. 6.1 map by default
 
 
 def test_dynamics_rewards_and_determinism():

@@ -15,9 +15,7 @@ from haql_core.heuristic import (
 )
 from haql_core.structure import StructureRecord
 
-ROOM = GridWorld.from_ascii(
-    "..........\n.####.....\n....#..##.\n....#...#G\n..###...#.\n..........\n"
-)
+ROOM = GridWorld.from_ascii("..........\n.####.....\n....#..##.\n....#...#G\n..###...#.\n..........\n")
 
 
 def test_paper_worked_example_figure_1():
@@ -32,11 +30,7 @@ def test_paper_worked_example_figure_1():
 def test_heuristic_values_rows_without_policy_are_zero():
     Q = np.arange(12, dtype=float).reshape(3, 4)
     H = heuristic_values(Q, np.array([2, -1, 0]), eta=1.0)
-    assert (
-        H[0].tolist() == [0, 0, 2.0, 0]
-        and not H[1].any()
-        and H[2].tolist() == [4.0, 0, 0, 0]
-    )
+    assert H[0].tolist() == [0, 0, 2.0, 0] and not H[1].any() and H[2].tolist() == [4.0, 0, 0, 0]
 
 
 def test_hal_product_and_custom_combine():
@@ -62,10 +56,7 @@ def test_hal_select_action_greedy_random_and_ties():
     H = np.array([2.0, 0.0, 0.0, 0.0])
     assert {hal_select_action(F, H, rng, p=1.0) for _ in range(50)} == {0}
     assert {hal_select_action(F, H, rng, p=0.0) for _ in range(200)} == {0, 1, 2, 3}
-    ties = [
-        hal_select_action(np.zeros(4), np.array([1.0, 1.0, 0, 0]), rng, p=1.0)
-        for _ in range(200)
-    ]
+    ties = [hal_select_action(np.zeros(4), np.array([1.0, 1.0, 0, 0]), rng, p=1.0) for _ in range(200)]
     assert set(ties) == {0, 1}
 
 
@@ -142,7 +133,7 @@ def test_weighted_backprop_with_unit_costs_equals_backprop():
     w = heuristic_backpropagation_weighted(ROOM.next_state, np.ones(4), ROOM.goal_states, known=ROOM.is_free)
     assert np.array_equal(w.iteration, hp.iteration.astype(np.int64))
     reached = hp.iteration > 0
-    assert np.all(hp.actions[np.flatnonzero(reached), w.policy[reached]])   # an equally good action
+    assert np.all(hp.actions[np.flatnonzero(reached), w.policy[reached]])  # an equally good action
     assert np.array_equal(w.cost[reached], hp.iteration[reached].astype(float))
     assert np.all(w.policy[ROOM.goal_states] == -1) and np.all(np.isinf(w.cost[~ROOM.is_free]))
 

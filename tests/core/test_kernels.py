@@ -9,9 +9,7 @@ from haql_core.gridworld import GridWorld
 from haql_core.rng import XorShift64Star, rng_state_from_seed
 from haql_core.session import GridSession, LearnerParams
 
-WORLD = GridWorld.from_ascii(
-    "........G\n.###.#...\n...#.#.#.\n.#...#.#.\n.#.###...\n.........\n"
-)
+WORLD = GridWorld.from_ascii("........G\n.###.#...\n...#.#.#.\n.#...#.#.\n.#.###...\n.........\n")
 
 
 def test_rng_streams_identical():
@@ -26,9 +24,7 @@ def test_rng_streams_identical():
 
 def _reference(world, algo, params, seed, n_pre, n_post, heuristic_from=None):
     """Run the per-step classes: n_pre episodes, optional heuristic, n_post episodes."""
-    agent = TabularAgent(
-        world.n_states, algo, params, XorShift64Star(rng_state_from_seed(seed))
-    )
+    agent = TabularAgent(world.n_states, algo, params, XorShift64Star(rng_state_from_seed(seed)))
     runner = StepwiseGridRunner(world, agent)
     lengths, paths = [], []
     for i in range(n_pre + n_post):
@@ -64,9 +60,7 @@ def test_kernel_equals_reference(algo, update):
 
         return heuristic_backpropagation(runner.structure, WORLD.goal_states).policy
 
-    agent, runner, r_steps = _reference(
-        WORLD, algo, params, 7, 6, 8, from_structure if sess.uses_heuristic else None
-    )
+    agent, runner, r_steps = _reference(WORLD, algo, params, 7, 6, 8, from_structure if sess.uses_heuristic else None)
     assert k_steps == r_steps
     np.testing.assert_array_equal(sess.Q, agent.Q)  # bit-identical
     np.testing.assert_array_equal(sess.H, agent.H)
@@ -83,9 +77,7 @@ def test_kernel_truncation_matches_reference_and_is_counted():
     sess = GridSession(WORLD, "q", params, seed=3)
     steps = sess.run_episodes(20)
     assert steps.max() == 5 and 0 < sess.truncated_episodes <= int((steps == 5).sum())
-    agent = TabularAgent(
-        WORLD.n_states, "q", params, XorShift64Star(rng_state_from_seed(3))
-    )
+    agent = TabularAgent(WORLD.n_states, "q", params, XorShift64Star(rng_state_from_seed(3)))
     runner = StepwiseGridRunner(WORLD, agent)
     ref = [runner.run_episode() for _ in range(20)]
     assert [len(p) - 1 for p, _ in ref] == steps.tolist()
@@ -105,9 +97,7 @@ def test_reference_agent_generic_hal_rule_product():
 
 
 def test_kernel_equals_reference_on_a_maze_that_changes():
-    maze = GridWorld.from_maze_ascii(
-        "+-+-+-+-+\n|     | |\n+ +-+ + +\n|   |   |\n+-+ + +-+\n|G      |\n+-+-+-+-+\n"
-    )
+    maze = GridWorld.from_maze_ascii("+-+-+-+-+\n|     | |\n+ +-+ + +\n|   |   |\n+-+ + +-+\n|G      |\n+-+-+-+-+\n")
     changed = maze.with_blocked_passage(2, 1, 2)  # close (2,1)-(2,2)
     params = LearnerParams()
     sess = GridSession(maze, "haql", params, seed=21)
@@ -115,16 +105,12 @@ def test_kernel_equals_reference_on_a_maze_that_changes():
     sess.build_heuristic()
     sess.set_world(changed)
     k += list(sess.run_episodes(10))
-    agent = TabularAgent(
-        maze.n_states, "haql", params, XorShift64Star(rng_state_from_seed(21))
-    )
+    agent = TabularAgent(maze.n_states, "haql", params, XorShift64Star(rng_state_from_seed(21)))
     runner = StepwiseGridRunner(maze, agent)
     r = [len(runner.run_episode()[0]) - 1 for _ in range(5)]
     from haql_core.heuristic import heuristic_backpropagation
 
-    agent.set_heuristic(
-        heuristic_backpropagation(runner.structure, maze.goal_states).policy
-    )
+    agent.set_heuristic(heuristic_backpropagation(runner.structure, maze.goal_states).policy)
     runner.world = changed
     r += [len(runner.run_episode()[0]) - 1 for _ in range(10)]
     assert k == r

@@ -1,5 +1,3 @@
-
-
 def test_child_seed_is_the_spawned_child_of_every_runner():
     """One derivation serves grid, experiments and robot: child_seed(root, k) == SeedSequence(root).spawn(n)[k]."""
     import numpy as np

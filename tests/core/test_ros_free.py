@@ -25,9 +25,7 @@ MODULES = [
 
 
 def test_core_imports_without_rclpy():
-    code = "import sys; sys.modules['rclpy'] = None\n" + "".join(
-        f"import haql_core.{m}\n" for m in MODULES
-    )
+    code = "import sys; sys.modules['rclpy'] = None\n" + "".join(f"import haql_core.{m}\n" for m in MODULES)
     code += "assert not any(k.startswith('rclpy') and sys.modules[k] is not None for k in sys.modules)\n"
     env = dict(
         os.environ,

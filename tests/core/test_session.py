@@ -7,22 +7,13 @@ from haql_core.gridworld import Action, GridWorld
 from haql_core.session import GridSession, LearnerParams, run_learning
 
 ROOM = GridWorld.from_ascii(
-    "...........G\n"
-    "............\n"
-    "..######....\n"
-    ".......#....\n"
-    ".......#....\n"
-    "....####..##\n"
-    "............\n"
-    "............\n"
+    "...........G\n............\n..######....\n.......#....\n.......#....\n....####..##\n............\n............\n"
 )
 
 
 def test_haql_after_acceleration_needs_about_the_shortest_path():
     params = LearnerParams()
-    res = run_learning(
-        ROOM, "haql", params, sessions=6, episodes=60, accel_episode=30, seed=1
-    )
+    res = run_learning(ROOM, "haql", params, sessions=6, episodes=60, accel_episode=30, seed=1)
     shortest = ROOM.mean_shortest_path()
     after = res.steps[:, 30:].mean()
     before = res.steps[:, :5].mean()
@@ -36,9 +27,7 @@ def test_q_learning_improves_and_haql_beats_it_right_after_acceleration():
     p = LearnerParams()
     q = run_learning(ROOM, "q", p, 8, 15, seed=5)
     h = run_learning(ROOM, "haql", p, 8, 15, accel_episode=10, seed=5)
-    assert np.array_equal(
-        q.steps[:, :9], h.steps[:, :9]
-    )  # identical before acceleration (same seeds)
+    assert np.array_equal(q.steps[:, :9], h.steps[:, :9])  # identical before acceleration (same seeds)
     assert h.steps[:, 9:].mean() < 0.5 * q.steps[:, 9:].mean()
 
 
@@ -141,9 +130,7 @@ def test_discovered_goals_and_rebuild_with_a_new_goal():
     assert len(found) == 1 and found[0] in w.goal_states
     hp = s.build_heuristic(goals=found)
     assert hp.goal_states.tolist() == found.tolist()
-    while (
-        len(s.discovered_goals()) < 2
-    ):  # start cells are random, the other goal is found eventually
+    while len(s.discovered_goals()) < 2:  # start cells are random, the other goal is found eventually
         s.run_episodes(1)
         assert s.episodes < 500
     hp2 = s.build_heuristic(goals=s.discovered_goals())
@@ -158,12 +145,7 @@ def test_world_without_reachable_goal_is_refused_not_run():
 
 
 # ---------------------------------------------------------------- review of issue 3: only *known* goals
-TWO_GOALS = GridWorld.from_ascii(
-    "G..........\n"
-    "...........\n"
-    "...........\n"
-    "..........G\n"
-)
+TWO_GOALS = GridWorld.from_ascii("G..........\n...........\n...........\n..........G\n")
 
 
 def test_default_heuristic_uses_only_goals_reached_so_far():

@@ -13,10 +13,18 @@ from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPo
 from sensor_msgs.msg import Range
 from std_msgs.msg import String
 
-KEEP_ALL_RELIABLE = QoSProfile(depth=1, history=HistoryPolicy.KEEP_ALL, reliability=ReliabilityPolicy.RELIABLE,
-                               durability=DurabilityPolicy.VOLATILE)
-KEEP_ALL_LATCHED = QoSProfile(depth=1, history=HistoryPolicy.KEEP_ALL, reliability=ReliabilityPolicy.RELIABLE,
-                              durability=DurabilityPolicy.TRANSIENT_LOCAL)
+KEEP_ALL_RELIABLE = QoSProfile(
+    depth=1,
+    history=HistoryPolicy.KEEP_ALL,
+    reliability=ReliabilityPolicy.RELIABLE,
+    durability=DurabilityPolicy.VOLATILE,
+)
+KEEP_ALL_LATCHED = QoSProfile(
+    depth=1,
+    history=HistoryPolicy.KEEP_ALL,
+    reliability=ReliabilityPolicy.RELIABLE,
+    durability=DurabilityPolicy.TRANSIENT_LOCAL,
+)
 
 
 def _string(i: int) -> String:
@@ -24,28 +32,48 @@ def _string(i: int) -> String:
 
 
 def _range(i: int) -> Range:
-    m = Range(radiation_type=Range.ULTRASOUND, field_of_view=0.25, min_range=0.125, max_range=5.0,
-              range=0.5 + 0.125 * (i % 32))
+    m = Range(
+        radiation_type=Range.ULTRASOUND,
+        field_of_view=0.25,
+        min_range=0.125,
+        max_range=5.0,
+        range=0.5 + 0.125 * (i % 32),
+    )
     m.header.frame_id = f"sonar_{i % 8}"
     m.header.stamp.sec, m.header.stamp.nanosec = i, 1000 * i
     return m
 
 
 def _sonar(i: int) -> SonarArray:
-    m = SonarArray(ranges=[0.25 * ((i + k) % 20) for k in range(8)],
-                   beam_angles=[-1.5 + 0.375 * k for k in range(8)], cone_width=0.5,
-                   min_range=0.125, max_range=5.0)
+    m = SonarArray(
+        ranges=[0.25 * ((i + k) % 20) for k in range(8)],
+        beam_angles=[-1.5 + 0.375 * k for k in range(8)],
+        cone_width=0.5,
+        min_range=0.125,
+        max_range=5.0,
+    )
     m.header.frame_id = "base_link"
     m.header.stamp.sec = 100 + i
     return m
 
 
 def _step(i: int) -> LearningStep:
-    m = LearningStep(algorithm="haql" if i % 2 else "q", session=3, episode=1 + i // 10, step=1 + i % 10,
-                     state=i * 7, action=i % 4, next_state=i * 7 + 1, reward=-1.0 if i % 3 else 10.0,
-                     heuristic_active=bool(i % 2), heuristic_action=bool(i % 3), exploratory=not i % 5,
-                     bumped=i % 4 == 1, estimate=Pose2D(x=0.5 * i, y=-0.25 * i, theta=0.125),
-                     ground_truth=Pose2D(x=1.0, y=2.0, theta=-0.5))
+    m = LearningStep(
+        algorithm="haql" if i % 2 else "q",
+        session=3,
+        episode=1 + i // 10,
+        step=1 + i % 10,
+        state=i * 7,
+        action=i % 4,
+        next_state=i * 7 + 1,
+        reward=-1.0 if i % 3 else 10.0,
+        heuristic_active=bool(i % 2),
+        heuristic_action=bool(i % 3),
+        exploratory=not i % 5,
+        bumped=i % 4 == 1,
+        estimate=Pose2D(x=0.5 * i, y=-0.25 * i, theta=0.125),
+        ground_truth=Pose2D(x=1.0, y=2.0, theta=-0.5),
+    )
     m.header.stamp.sec = i
     return m
 

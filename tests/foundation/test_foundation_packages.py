@@ -48,7 +48,8 @@ def test_every_declared_executable_resolves_like_ros2_run(pkg_dir):
 
 def test_haql_ros_declares_its_tools():
     assert {"recorder", "haql-ros2-run", "haql-bag-recover"} <= set(
-        declared_console_scripts(REPO / "src" / "haql_ros" / "setup.py"))
+        declared_console_scripts(REPO / "src" / "haql_ros" / "setup.py")
+    )
 
 
 def test_wrong_names_give_one_line_errors_with_the_list():
@@ -63,6 +64,7 @@ def test_wrong_names_give_one_line_errors_with_the_list():
 
 
 def test_arguments_pass_through_unchanged():
-    res = subprocess.run(["haql-ros2-run", "haql_ros", "haql-bag-recover", "--help"], capture_output=True,
-                         text=True, timeout=60)
+    res = subprocess.run(
+        ["haql-ros2-run", "haql_ros", "haql-bag-recover", "--help"], capture_output=True, text=True, timeout=60
+    )
     assert res.returncode == 0 and "usage: haql-bag-recover" in res.stdout

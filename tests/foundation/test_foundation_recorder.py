@@ -17,15 +17,21 @@ N = 150
 
 
 def _recorder(ros, out: Path, *params: str, all_topics: bool = False):
-    select = (["-p", "exclude:=/rosout|/parameter_events"] if all_topics
-              else ["-p", "topics:=[" + ",".join(msggen.STREAMS) + "]"])
+    select = (
+        ["-p", "exclude:=/rosout|/parameter_events"]
+        if all_topics
+        else ["-p", "topics:=[" + ",".join(msggen.STREAMS) + "]"]
+    )
     args = ["--ros-args", "-p", f"output:={out}", *select, *sum((["-p", p] for p in params), [])]
     return ros.run("haql_ros", "recorder", *args)
 
 
 def _msg_file_text(type_name: str) -> str:
-    pkg, ns, name = type_name.split("/") if type_name.count("/") == 2 else (*type_name.split("/")[:1], "msg",
-                                                                             type_name.split("/")[1])
+    pkg, ns, name = (
+        type_name.split("/")
+        if type_name.count("/") == 2
+        else (*type_name.split("/")[:1], "msg", type_name.split("/")[1])
+    )
     return (Path(get_package_share_directory(pkg)) / ns / f"{name}.msg").read_text()
 
 
@@ -50,7 +56,7 @@ def _last_chunk_offset(data: bytes) -> int:
     """Byte offset of the last complete Chunk record (opcode 0x06), walking the record framing."""
     pos, last = 8, None
     while pos + 9 <= len(data):
-        opcode, length = data[pos], int.from_bytes(data[pos + 1:pos + 9], "little")
+        opcode, length = data[pos], int.from_bytes(data[pos + 1 : pos + 9], "little")
         if pos + 9 + length > len(data):
             break
         if opcode == 0x06:
@@ -60,9 +66,11 @@ def _last_chunk_offset(data: bytes) -> int:
     return last
 
 
-@pytest.mark.parametrize("stop_signal, all_topics, batch_period", [(signal.SIGINT, False, 0.01),
-                                                                    (signal.SIGTERM, True, 0.0)],
-                         ids=["SIGINT-topic-list-batched", "SIGTERM-all-topics-unbatched"])
+@pytest.mark.parametrize(
+    "stop_signal, all_topics, batch_period",
+    [(signal.SIGINT, False, 0.01), (signal.SIGTERM, True, 0.0)],
+    ids=["SIGINT-topic-list-batched", "SIGTERM-all-topics-unbatched"],
+)
 def test_recorder_stop_writes_complete_ros2_profile_file(ros, tmp_path, stop_signal, all_topics, batch_period):
     out = tmp_path / "run.mcap"
     rec = _recorder(ros, out, f"batch_period:={batch_period}", all_topics=all_topics)
@@ -92,8 +100,11 @@ def test_recorder_stop_writes_complete_ros2_profile_file(ros, tmp_path, stop_sig
             assert offered[0]["deadline"] == {"sec": 9223372036, "nsec": 854775807}
             assert ch.metadata["topic_type_hash"].startswith("RIHS01_")
         meta = [m for m in reader.iter_metadata() if m.name == "rosbag2"]
-        assert meta and yaml.safe_load(meta[0].metadata["serialized_metadata"])[
-            "rosbag2_bagfile_information"]["message_count"] == 4 * N
+        assert (
+            meta
+            and yaml.safe_load(meta[0].metadata["serialized_metadata"])["rosbag2_bagfile_information"]["message_count"]
+            == 4 * N
+        )
 
     by_topic = {t: [] for t in msggen.STREAMS}
     for m in read_ros2_messages(str(out)):
@@ -101,8 +112,9 @@ def test_recorder_stop_writes_complete_ros2_profile_file(ros, tmp_path, stop_sig
         # log time = DDS receive time (system clock), never before the publisher's source time
         assert m.log_time_ns >= m.publish_time_ns > 0
     for topic, msgs in by_topic.items():
-        assert [msggen.plain(m.ros_msg) for m in msgs] == [msggen.plain(msggen.message(topic, i))
-                                                           for i in range(N)], topic
+        assert [msggen.plain(m.ros_msg) for m in msgs] == [msggen.plain(msggen.message(topic, i)) for i in range(N)], (
+            topic
+        )
 
 
 def test_recorder_sigkill_leaves_recoverable_chunks(ros, tmp_path):
@@ -117,8 +129,11 @@ def test_recorder_sigkill_leaves_recoverable_chunks(ros, tmp_path):
     from haql_ros.mcap_writer import partial_path
 
     final, out = out, partial_path(out, rec.pid)  # the recorder writes <out>.<pid>.part until a clean close
-    ros.wait_until(lambda: out.exists() and len(read_intact(out).messages) == 4 * 40,
-                   "160 messages in finished chunks", watch=[rec])
+    ros.wait_until(
+        lambda: out.exists() and len(read_intact(out).messages) == 4 * 40,
+        "160 messages in finished chunks",
+        watch=[rec],
+    )
     rec.send_signal(signal.SIGKILL)
     assert rec.wait(timeout=10) == -signal.SIGKILL
     assert not final.exists()  # never a half-file under the final name
@@ -129,11 +144,12 @@ def test_recorder_sigkill_leaves_recoverable_chunks(ros, tmp_path):
     # A kill in the middle of a chunk write: cut the file inside its last chunk record.
     data = out.read_bytes()
     cut = tmp_path / "cut.mcap"
-    cut.write_bytes(data[:_last_chunk_offset(data) + 20])
+    cut.write_bytes(data[: _last_chunk_offset(data) + 20])
     for src, expected in ((out, 40), (cut, 39)):
         fixed = src.with_suffix(".fixed.mcap")
-        res = subprocess.run(["haql-bag-recover", str(src), str(fixed)], capture_output=True, text=True,
-                             env=ros.env, timeout=60)
+        res = subprocess.run(
+            ["haql-bag-recover", str(src), str(fixed)], capture_output=True, text=True, env=ros.env, timeout=60
+        )
         assert res.returncode == 0, res.stderr
         counts = {t: [] for t in msggen.STREAMS}
         for m in read_ros2_messages(str(fixed)):
@@ -145,8 +161,9 @@ def test_recorder_sigkill_leaves_recoverable_chunks(ros, tmp_path):
             assert len(msgs) >= expected
 
 
-@pytest.mark.parametrize("param, name", [("compression:=brotli", "compression"),
-                                         ("batch_period:=-0.5", "batch_period")])
+@pytest.mark.parametrize(
+    "param, name", [("compression:=brotli", "compression"), ("batch_period:=-0.5", "batch_period")]
+)
 def test_recorder_bad_parameter_is_a_one_line_error(ros, tmp_path, param, name):
     rec = ros.run("haql_ros", "recorder", "--ros-args", "-p", param, "-p", f"output:={tmp_path / 'x.mcap'}")
     assert rec.wait(timeout=30) == 2

@@ -26,12 +26,21 @@ def test_recorder_refuses_an_existing_output_and_leaves_it_byte_for_byte(ros, tm
 def test_recorder_with_overwrite_replaces_the_file_only_when_it_closes(ros, tmp_path):
     out = tmp_path / "old.mcap"
     out.write_bytes(b"old")
-    rec = ros.run("haql_ros", "recorder", "--ros-args", "-p", f"output:={out}", "-p", "overwrite:=true",
-                  "-p", "topics:=[/nothing]")
+    rec = ros.run(
+        "haql_ros",
+        "recorder",
+        "--ros-args",
+        "-p",
+        f"output:={out}",
+        "-p",
+        "overwrite:=true",
+        "-p",
+        "topics:=[/nothing]",
+    )
     from haql_ros.mcap_writer import partial_path
 
     ros.wait_until(lambda: partial_path(out, rec.pid).exists(), "the .part file", watch=[rec])
-    assert out.read_bytes() == b"old"          # still the old file while recording
+    assert out.read_bytes() == b"old"  # still the old file while recording
     rec.send_signal(signal.SIGTERM)
     assert rec.wait(timeout=30) == 0, rec.log()
     assert out.read_bytes()[:5] == b"\x89MCAP" and not partial_path(out, rec.pid).exists()
@@ -44,7 +53,7 @@ def test_two_writers_never_replace_each_other(tmp_path):
     a = Ros2McapWriter(out)
     os.replace(a.part, a.part.with_name("a.part"))  # one process here: give each writer its own temporary file
     a.part = a.part.with_name("a.part")
-    b = Ros2McapWriter(out)                          # both record at once
+    b = Ros2McapWriter(out)  # both record at once
     a.close()
     first = out.read_bytes()
     with pytest.raises(FileExistsError, match="kept as"):
@@ -54,13 +63,16 @@ def test_two_writers_never_replace_each_other(tmp_path):
 
 def test_recorder_refuses_bad_parameters_in_one_line(ros, tmp_path):
     out = f"output:={tmp_path / 'x.mcap'}"
-    assert_refused([
-        (["recorder", "--ros-args", "-p", out, "-p", "foo:=1"], "foo"),
-        (["recorder", "--ros-args", "-p", out, "-p", "flush_period:=nan"], "flush_period"),
-        (["recorder", "--ros-args", "-p", out, "-p", "qos_depth:=0"], "qos_depth"),
-        (["recorder", "--ros-args", "-p", "seed"], "--ros-args"),
-        (["recorder", "--ros-args", "--bogus"], "--bogus"),
-    ], env=ros.env)
+    assert_refused(
+        [
+            (["recorder", "--ros-args", "-p", out, "-p", "foo:=1"], "foo"),
+            (["recorder", "--ros-args", "-p", out, "-p", "flush_period:=nan"], "flush_period"),
+            (["recorder", "--ros-args", "-p", out, "-p", "qos_depth:=0"], "qos_depth"),
+            (["recorder", "--ros-args", "-p", "seed"], "--ros-args"),
+            (["recorder", "--ros-args", "--bogus"], "--bogus"),
+        ],
+        env=ros.env,
+    )
     assert not list(tmp_path.glob("x.mcap*"))
 
 
@@ -77,11 +89,16 @@ def test_bag_recover_completes_a_part_file_under_its_final_name_and_never_overwr
     assert r.returncode == 0, r.stderr
     assert (tmp_path / "run.mcap").read_bytes()[:5] == b"\x89MCAP"
     before = (tmp_path / "run.mcap").read_bytes()
-    r = subprocess.run(["haql-bag-recover", str(part), str(tmp_path / "run.mcap")], capture_output=True, text=True,
-                       timeout=60)
+    r = subprocess.run(
+        ["haql-bag-recover", str(part), str(tmp_path / "run.mcap")], capture_output=True, text=True, timeout=60
+    )
     assert r.returncode == 2 and "exists" in r.stderr and (tmp_path / "run.mcap").read_bytes() == before
     (tmp_path / "blocker").write_text("x")
-    r = subprocess.run(["haql-bag-recover", str(part), str(tmp_path / "blocker" / "x.mcap")], capture_output=True,
-                       text=True, timeout=60)
+    r = subprocess.run(
+        ["haql-bag-recover", str(part), str(tmp_path / "blocker" / "x.mcap")],
+        capture_output=True,
+        text=True,
+        timeout=60,
+    )
     assert r.returncode == 2 and "not a directory" in r.stderr and "Traceback" not in r.stderr
     assert len([s for s in r.stderr.splitlines() if s.strip()]) == 1

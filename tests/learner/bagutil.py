@@ -31,35 +31,67 @@ def write_bag(path: Path, episodes, heuristic=None, starts=None, goal=(9.25, 9.7
     """
     with open(path, "wb") as f:
         w = Writer(f)
-        step_schema = w.register_msgdef("haql_msgs/msg/LearningStep",
-                                        full_text("LearningStep", ("std_msgs/Header", "builtin_interfaces/Time",
-                                                                   "geometry_msgs/Pose2D")))
-        sum_schema = w.register_msgdef("haql_msgs/msg/EpisodeSummary",
-                                       full_text("EpisodeSummary", ("std_msgs/Header", "builtin_interfaces/Time",
-                                                                    "geometry_msgs/Pose2D")))
+        step_schema = w.register_msgdef(
+            "haql_msgs/msg/LearningStep",
+            full_text("LearningStep", ("std_msgs/Header", "builtin_interfaces/Time", "geometry_msgs/Pose2D")),
+        )
+        sum_schema = w.register_msgdef(
+            "haql_msgs/msg/EpisodeSummary",
+            full_text("EpisodeSummary", ("std_msgs/Header", "builtin_interfaces/Time", "geometry_msgs/Pose2D")),
+        )
         h_schema = w.register_msgdef("haql_msgs/msg/Heuristic", full_text("Heuristic"))
         t = 1
         for alg, ses, ep, poses, reached in episodes:
             for i, (est, tru) in enumerate(poses, 1):
                 t += 10**8
-                w.write_message("/learning_step", step_schema, {
-                    "header": header(t), "algorithm": alg, "session": ses, "episode": ep, "step": i, "state": 0,
-                    "action": 0, "next_state": 0, "reward": -10.0, "heuristic_active": False,
-                    "heuristic_action": False, "exploratory": False, "bumped": False,
-                    "estimate": dict(zip(["x", "y", "theta"], est)),
-                    "ground_truth": dict(zip(["x", "y", "theta"], tru))}, log_time=t, publish_time=t)
+                w.write_message(
+                    "/learning_step",
+                    step_schema,
+                    {
+                        "header": header(t),
+                        "algorithm": alg,
+                        "session": ses,
+                        "episode": ep,
+                        "step": i,
+                        "state": 0,
+                        "action": 0,
+                        "next_state": 0,
+                        "reward": -10.0,
+                        "heuristic_active": False,
+                        "heuristic_action": False,
+                        "exploratory": False,
+                        "bumped": False,
+                        "estimate": dict(zip(["x", "y", "theta"], est)),
+                        "ground_truth": dict(zip(["x", "y", "theta"], tru)),
+                    },
+                    log_time=t,
+                    publish_time=t,
+                )
             t += 10**8
-            w.write_message("/episode_summary", sum_schema, {
-                "header": header(t), "algorithm": alg, "session": ses, "episode": ep, "steps": len(poses),
-                "total_reward": -10.0 * len(poses), "reached_goal": reached, "truncated": not reached,
-                "heuristic_active": False, "ground_truth_in_goal": reached, "wall_seconds": 0.1,
-                "start_ground_truth": dict(zip(["x", "y", "theta"], (starts or {}).get((ses, ep), poses[0][1]))),
-                "goal_region": list(goal)},
-                log_time=t, publish_time=t)
+            w.write_message(
+                "/episode_summary",
+                sum_schema,
+                {
+                    "header": header(t),
+                    "algorithm": alg,
+                    "session": ses,
+                    "episode": ep,
+                    "steps": len(poses),
+                    "total_reward": -10.0 * len(poses),
+                    "reached_goal": reached,
+                    "truncated": not reached,
+                    "heuristic_active": False,
+                    "ground_truth_in_goal": reached,
+                    "wall_seconds": 0.1,
+                    "start_ground_truth": dict(zip(["x", "y", "theta"], (starts or {}).get((ses, ep), poses[0][1]))),
+                    "goal_region": list(goal),
+                },
+                log_time=t,
+                publish_time=t,
+            )
             if heuristic is not None and alg == "haql" and ep == 4:
                 t += 1
-                w.write_message("/heuristic", h_schema, {"header": header(t), **heuristic}, log_time=t,
-                                publish_time=t)
+                w.write_message("/heuristic", h_schema, {"header": header(t), **heuristic}, log_time=t, publish_time=t)
         w.finish()
 
 

@@ -5,8 +5,16 @@ from pathlib import Path
 import numpy as np
 from PIL import Image
 
-GEOMETRY = {"cells_x": 5, "cells_y": 5, "cell_size": 0.5, "heading_sectors": 16,
-            "goal_x_min": 1.5, "goal_x_max": 2.0, "goal_y_min": 1.5, "goal_y_max": 2.0}
+GEOMETRY = {
+    "cells_x": 5,
+    "cells_y": 5,
+    "cell_size": 0.5,
+    "heading_sectors": 16,
+    "goal_x_min": 1.5,
+    "goal_x_max": 2.0,
+    "goal_y_min": 1.5,
+    "goal_y_max": 2.0,
+}
 
 
 def write_small_map(directory: Path) -> Path:
@@ -17,6 +25,8 @@ def write_small_map(directory: Path) -> Path:
     img[:, :2] = img[:, -2:] = 0
     Image.fromarray(img).save(directory / "small.pgm")
     y = directory / "small.yaml"
-    y.write_text("image: small.pgm\nresolution: 0.05\norigin: [0.0, 0.0, 0.0]\nnegate: 0\n"
-                 "occupied_thresh: 0.65\nfree_thresh: 0.196\n")
+    y.write_text(
+        "image: small.pgm\nresolution: 0.05\norigin: [0.0, 0.0, 0.0]\nnegate: 0\n"
+        "occupied_thresh: 0.65\nfree_thresh: 0.196\n"
+    )
     return y

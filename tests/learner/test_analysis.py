@@ -16,8 +16,12 @@ from scipy import stats
 
 
 def test_steps_matrix_drops_incomplete_sessions():
-    rows = [{"algorithm": "q", "session": s, "episode": e, "steps": 10 * s + e}
-            for s in range(3) for e in range(1, 4) if not (s == 1 and e == 3)]
+    rows = [
+        {"algorithm": "q", "session": s, "episode": e, "steps": 10 * s + e}
+        for s in range(3)
+        for e in range(1, 4)
+        if not (s == 1 and e == 3)
+    ]
     ids, m = steps_matrix(rows, "q")
     assert ids == [0, 2] and m.tolist() == [[1, 2, 3], [21, 22, 23]]
     assert steps_matrix(rows, "haql")[1].size == 0
@@ -38,19 +42,33 @@ def test_episode_lengths_from_steps():
     steps = [("q", 0, 1, i) for i in range(1, 8)] + [("q", 0, 2, i) for i in range(1, 4)]
     assert episode_lengths_from_steps(steps) == [
         {"algorithm": "q", "session": 0, "episode": 1, "steps": 7},
-        {"algorithm": "q", "session": 0, "episode": 2, "steps": 3}]
+        {"algorithm": "q", "session": 0, "episode": 2, "steps": 3},
+    ]
 
 
 def test_driver_results_and_report(tmp_path, capsys):
     out = tmp_path / "res"
-    args = ["reproduce", "--env", "ideal", "--sessions", "3", "--episodes", "6", "--max-steps", "20000",
-            "--workers", "1", "--out", str(out)]
+    args = [
+        "reproduce",
+        "--env",
+        "ideal",
+        "--sessions",
+        "3",
+        "--episodes",
+        "6",
+        "--max-steps",
+        "20000",
+        "--workers",
+        "1",
+        "--out",
+        str(out),
+    ]
     assert robot_main(args) == 0
     data = load_results(out)
     ids, q = steps_matrix(data.episodes, "q")
     _, h = steps_matrix(data.episodes, "haql")
     assert ids == [0, 1, 2] and q.shape == (3, 6)
-    np.testing.assert_array_equal(q[:, :4], h[:, :4])       # paired sessions
+    np.testing.assert_array_equal(q[:, :4], h[:, :4])  # paired sessions
     assert h[:, 4:].mean() < q[:, 4:].mean()
     assert ("haql", 0) in data.heuristics and ("q", 0, 5) in data.paths
     report = (out / "report" / "report.md").read_text()
@@ -80,9 +98,18 @@ def _episodes():
 def _heuristic():
     d = np.full(400, np.nan, dtype=np.float32)
     d[:20] = 0.0
-    return {"rows": 20, "cols": 20, "cell_size": 0.5, "origin_x": 0.0, "origin_y": 0.0,
-            "direction": d.tolist(), "iteration": [1] * 20 + [-1] * 380, "sketch": bytes([1] * 20 + [0] * 380),
-            "eta": 5.0, "goal_cells": [378, 379, 398, 399]}
+    return {
+        "rows": 20,
+        "cols": 20,
+        "cell_size": 0.5,
+        "origin_x": 0.0,
+        "origin_y": 0.0,
+        "direction": d.tolist(),
+        "iteration": [1] * 20 + [-1] * 380,
+        "sketch": bytes([1] * 20 + [0] * 380),
+        "eta": 5.0,
+        "goal_cells": [378, 379, 398, 399],
+    }
 
 
 def test_bag_roundtrip_and_report(tmp_path):
@@ -98,7 +125,7 @@ def test_bag_roundtrip_and_report(tmp_path):
     assert sketch.sum() == 20 and np.isfinite(direction).sum() == 20
     report = analyze_path(bag, tmp_path / "rep")
     assert "| 5 |" in report.read_text() and (tmp_path / "rep" / "fig24_paths.png").exists()
-    assert "q: 45 steps (session 0)" in report.read_text()   # the episode's 45 steps, not the path rows - 1
+    assert "q: 45 steps (session 0)" in report.read_text()  # the episode's 45 steps, not the path rows - 1
 
 
 def test_truncated_foreign_and_missing_inputs_exit_2(tmp_path, capsys):
@@ -145,7 +172,7 @@ def test_bag_report_has_the_optimum_and_the_ratio(tmp_path):
     pooled = next(line for line in text.splitlines() if line.startswith("| pooled |"))
     cells = [c.strip() for c in pooled.strip("|").split("|")]
     n, v, t, mean, ratio = int(cells[1]), float(cells[2]), float(cells[3]), float(cells[4]), float(cells[5])
-    assert n == 2 and 5 < v < t < 60                         # one HAQL episode 5 per session
+    assert n == 2 and 5 < v < t < 60  # one HAQL episode 5 per session
     assert mean == pytest.approx(11.5) and ratio == pytest.approx(mean / t, abs=0.01)
     csv_text = (tmp_path / "rep" / "episodes.csv").read_text()
     assert "optimal_steps" in csv_text.splitlines()[0]
@@ -163,9 +190,12 @@ def test_figures_take_the_grid_and_goal_from_the_run_not_the_paper(tmp_path):
 
     direction = np.full((20, 20), np.nan)
     direction[3, 4] = 0.0
-    data = RunData(heuristics={("haql", 0): (direction, np.zeros((20, 20), int), np.ones((20, 20), bool))},
-                   visits={("haql", 0): np.ones((20, 20), int)}, grid=(0.25, 0.0, 0.0),
-                   settings={"goal": (4.25, 4.75, 4.25, 4.75)})
+    data = RunData(
+        heuristics={("haql", 0): (direction, np.zeros((20, 20), int), np.ones((20, 20), bool))},
+        visits={("haql", 0): np.ones((20, 20), int)},
+        grid=(0.25, 0.0, 0.0),
+        settings={"goal": (4.25, 4.75, 4.25, 4.75)},
+    )
     assert figures._extent((20, 20), data) == (0.0, 5.0, 0.0, 5.0)
     assert figures._arena_extent(data) == (0.0, 5.0, 0.0, 5.0)  # no map: the state grid, not the 10 m arena
     saved = []

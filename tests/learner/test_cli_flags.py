@@ -29,8 +29,9 @@ def test_every_learner_config_field_is_a_flag_of_haql_robot_and_haql_launch():
     a = driver._parser().parse_args(["run", "--goal-reward", "500", "--heuristic-tie-break", "order"])
     d = driver._learner_dict(a)
     assert set(d) == set(names) and d["goal_reward"] == 500.0 and d["heuristic_tie_break"] == "order"
-    assert LearnerConfig.from_dict(driver._learner_dict(driver._parser().parse_args(["run"]))) == \
-        LearnerConfig(algorithm=LearnerConfig.algorithm)
+    assert LearnerConfig.from_dict(driver._learner_dict(driver._parser().parse_args(["run"]))) == LearnerConfig(
+        algorithm=LearnerConfig.algorithm
+    )
 
 
 def test_old_spellings_are_aliases_of_the_new_ones():

@@ -59,52 +59,53 @@ def test_goal_region_meets_four_cells_and_is_closed():
 def test_structure_records_moves_and_failures():
     st = StructureFromExploration(StateSpace())
     st.start_episode(0.25, 0.25)
-    st.observe(0.75, 0.25, 0.0, 1, False)      # east move
-    st.observe(0.80, 0.30, 0.0, 1, True)       # bumped going east, same cell
-    st.observe(0.80, 0.30, 0.0, 0, False)      # turn: no record
+    st.observe(0.75, 0.25, 0.0, 1, False)  # east move
+    st.observe(0.80, 0.30, 0.0, 1, True)  # bumped going east, same cell
+    st.observe(0.80, 0.30, 0.0, 0, False)  # turn: no record
     assert st.visits[0, 0] == 1 and st.visits[0, 1] == 3
     assert st.moves[0, 0, 0] == 1 and st.moves.sum() == 1
     assert st.failures[0, 1, 0] == 1 and st.failures.sum() == 1
     p = st.passable(1)
-    assert p[0, 0, 0] and p[0, 1, 2] and p.sum() == 2   # symmetric, one edge
+    assert p[0, 0, 0] and p[0, 1, 2] and p.sum() == 2  # symmetric, one edge
 
 
 def test_a_move_across_a_cell_corner_is_recorded_through_the_cell_it_passes():
     st = StructureFromExploration(StateSpace())
     st.start_episode(0.45, 0.20)
-    st.observe(0.70, 0.60)                     # crosses x = 0.5 first (t = 0.2), then y = 0.5: via cell (1, 0)
+    st.observe(0.70, 0.60)  # crosses x = 0.5 first (t = 0.2), then y = 0.5: via cell (1, 0)
     assert st.moves[0, 0, 0] == 1 and st.moves[0, 1, 1] == 1 and st.moves.sum() == 2
     st.start_episode(0.20, 0.45)
-    st.observe(0.60, 0.70)                     # crosses y = 0.5 first: via cell (0, 1)
+    st.observe(0.60, 0.70)  # crosses y = 0.5 first: via cell (0, 1)
     assert st.moves[0, 0, 1] == 1 and st.moves[1, 0, 0] == 1 and st.moves.sum() == 4
-    assert st.visits[0, 1] == 0 and st.visits[1, 0] == 0   # the corner cells were crossed, not observed
+    assert st.visits[0, 1] == 0 and st.visits[1, 0] == 0  # the corner cells were crossed, not observed
     st.start_episode(0.25, 0.25)
-    st.observe(1.25, 1.25)                     # two cells away (a localization jump): no move
+    st.observe(1.25, 1.25)  # two cells away (a localization jump): no move
     assert st.moves.sum() == 4
 
 
 def _heuristic_with_direction(direction_deg):
     sp = StateSpace(StateSpaceConfig(cells_x=2, cells_y=1))
     d = np.array([[math.radians(direction_deg), np.nan]])
-    return RobotHeuristic(space=sp, direction=d, iteration=np.array([[1, -1]]),
-                          sketch=np.ones((1, 2), bool), goal_cells=[1])
+    return RobotHeuristic(
+        space=sp, direction=d, iteration=np.array([[1, -1]]), sketch=np.ones((1, 2), bool), goal_cells=[1]
+    )
 
 
 def test_heuristic_rule_turns_towards_direction_then_ahead():
-    h = _heuristic_with_direction(0.0)       # cell 0 points east
+    h = _heuristic_with_direction(0.0)  # cell 0 points east
     assert h.action(0 * 16 + 0) == MacroAction.AHEAD
-    assert h.action(0 * 16 + 2) == MacroAction.TURN_RIGHT   # heading 45 deg -> turn clockwise
-    assert h.action(0 * 16 + 14) == MacroAction.TURN_LEFT   # heading -45 deg -> anticlockwise
-    assert h.action(1 * 16 + 0) == NO_ACTION                # undefined cell
+    assert h.action(0 * 16 + 2) == MacroAction.TURN_RIGHT  # heading 45 deg -> turn clockwise
+    assert h.action(0 * 16 + 14) == MacroAction.TURN_LEFT  # heading -45 deg -> anticlockwise
+    assert h.action(1 * 16 + 0) == NO_ACTION  # undefined cell
     hn = _heuristic_with_direction(90.0)
     assert hn.action(4) == MacroAction.AHEAD and hn.action(0) == MacroAction.TURN_LEFT
-    assert set(np.unique(h.policy[:16])) <= {0, 2, 3}       # BACK is never the heuristic
+    assert set(np.unique(h.policy[:16])) <= {0, 2, 3}  # BACK is never the heuristic
 
 
 def test_heuristic_rule_for_diagonal_directions():
     for deg, sector in ((45, 2), (135, 6), (-135, 10), (-45, 14)):
         h = _heuristic_with_direction(deg)
-        assert h.action(sector) == MacroAction.AHEAD                 # a diagonal is a sector centre
+        assert h.action(sector) == MacroAction.AHEAD  # a diagonal is a sector centre
         assert h.action((sector - 2) % 16) == MacroAction.TURN_LEFT  # 45 deg to the right of it
         assert h.action((sector + 2) % 16) == MacroAction.TURN_RIGHT
         assert h.action((sector + 8) % 16) in (MacroAction.TURN_LEFT, MacroAction.TURN_RIGHT)
@@ -135,9 +136,9 @@ def test_eight_connected_backprop_never_cuts_a_wall_corner():
             dx, dy = DIAGONAL_OFFSETS[move[iy, ix] - 4]
             used += 1
             assert diag[iy, ix, move[iy, ix] - 4]
-            assert free[iy, ix + dx] and free[iy + dy, ix] and free[iy + dy, ix + dx]   # both side cells
+            assert free[iy, ix + dx] and free[iy + dy, ix] and free[iy + dy, ix + dx]  # both side cells
         four, _ = heuristic_backpropagation_cells_weighted(passable, [7 * 9 + 8], 9, connectivity=4)
-        assert np.array_equal(four >= 0, move >= 0)              # the same cells reach the goal
+        assert np.array_equal(four >= 0, move >= 0)  # the same cells reach the goal
         assert np.all(four < 4)
     assert used > 100
     # an open 5 x 5 grid: the corner opposite the goal goes straight along the diagonal (4 moves, cost 4 sqrt 2)
@@ -150,14 +151,14 @@ def test_wall_tie_break_prefers_cells_without_bump_records():
     st = StructureFromExploration(sp)
     st.visits[:] = 5
     p = _passable_grid(np.ones((3, 3), bool))
-    st.moves[:] = 5 * p                                 # five moves recorded over every passable edge
-    goal = GoalRegion(1.0, 1.5, 1.0, 1.5)              # the cell (2, 2) only
+    st.moves[:] = 5 * p  # five moves recorded over every passable edge
+    goal = GoalRegion(1.0, 1.5, 1.0, 1.5)  # the cell (2, 2) only
     order = build_robot_heuristic(st, goal, 1, connectivity=8, tie_break="order")
-    st.failures[1, 1, 0] = 3                           # bumps in the centre cell (1, 1), fewer than its moves
+    st.failures[1, 1, 0] = 3  # bumps in the centre cell (1, 1), fewer than its moves
     wall = build_robot_heuristic(st, goal, 1, connectivity=8, tie_break="wall")
     # from (1, 0): N to (1, 1) then NE, or NE to (2, 1) then N: both 1 + sqrt 2
-    assert order.direction[0, 1] == pytest.approx(math.pi / 2)           # N first in the fixed order
-    assert wall.direction[0, 1] == pytest.approx(math.pi / 4)            # away from the bumped centre
+    assert order.direction[0, 1] == pytest.approx(math.pi / 2)  # N first in the fixed order
+    assert wall.direction[0, 1] == pytest.approx(math.pi / 4)  # away from the bumped centre
     assert build_robot_heuristic(st, goal, 1, connectivity=4, tie_break="order").defined_cells == 9
 
 
@@ -178,15 +179,15 @@ def _explore(walls, episodes=3, steps=4000, seed=0):
 
 
 def test_heuristic_does_not_cross_a_thin_wall():
-    wall = (0.0, 4.95, 8.0, 5.05)                # thin wall on the y = 5 cell border, gap at x > 8
+    wall = (0.0, 4.95, 8.0, 5.05)  # thin wall on the y = 5 cell border, gap at x > 8
     sp, st = _explore([wall], episodes=8, steps=8000)
     both = (st.visits[9, :15] > 0) & (st.visits[10, :15] > 0)
-    assert both.sum() >= 8                       # both sides of the wall visited in most columns
+    assert both.sum() >= 8  # both sides of the wall visited in most columns
     h = build_robot_heuristic(st, GoalRegion(), visit_threshold=1)
     assert h.defined_cells > 300
-    below = h.direction[9, :15][both]            # cells just below the wall, far from the gap
+    below = h.direction[9, :15][both]  # cells just below the wall, far from the gap
     assert np.all(np.isfinite(below))
-    assert not np.any(np.isclose(below, math.pi / 2))    # never "north" into the wall
+    assert not np.any(np.isclose(below, math.pi / 2))  # never "north" into the wall
     assert np.all(h.iteration[9, :15][both] > h.iteration[10, :15][both])  # the way round is longer
     for g in GoalRegion().cells(sp):
         assert h.iteration.flat[g] == 0
@@ -198,7 +199,7 @@ def test_heuristic_empty_when_goal_not_reached():
     st.start_episode(0.25, 0.25)
     st.observe(0.75, 0.25, 0.0, 1, False)
     h = build_robot_heuristic(st, GoalRegion(), visit_threshold=1)
-    assert h.defined_cells == 4              # only the goal cells themselves
+    assert h.defined_cells == 4  # only the goal cells themselves
 
 
 def test_q_update_and_eq12_margin():
@@ -211,7 +212,7 @@ def test_q_update_and_eq12_margin():
     q_update(q, 0, 3, 1000.0, 1, True, 0.1, 0.99)
     assert q[0, 3] == pytest.approx(100.0)
     h = heuristic_values(np.array([[1.0, 1.1, 1.2, 0.9]]), np.array([0]), 0.01)
-    assert h[0] == pytest.approx([0.21, 0, 0, 0])   # Fig. 1 example
+    assert h[0] == pytest.approx([0.21, 0, 0, 0])  # Fig. 1 example
 
 
 def test_select_action_follows_heuristic_when_greedy():
@@ -241,7 +242,7 @@ def _session(alg, seed, episodes=10, walls=(), **kw):
 def test_haql_accelerates_in_the_idealized_box():
     haql = np.array([_session("haql", s).steps for s in range(3)])
     q = np.array([_session("q", s).steps for s in range(3)])
-    np.testing.assert_array_equal(haql[:, :4], q[:, :4])   # same seeds, same first episodes
+    np.testing.assert_array_equal(haql[:, :4], q[:, :4])  # same seeds, same first episodes
     assert haql[:, 4:].mean() < 300 and q[:, 4:].mean() > 1000
 
 
@@ -258,22 +259,30 @@ def test_checkpoint_resume_continues_the_session(tmp_path):
     ck = tmp_path / "q.npz"
     ss = np.random.SeedSequence(3).spawn(2)
     env = IdealizedRobot(np.random.default_rng(ss[0]))
-    r1 = run_session(env, LearnerConfig(algorithm="haql", episodes=4, max_steps=30000),
-                     np.random.default_rng(ss[1]), checkpoint=ck)
+    r1 = run_session(
+        env, LearnerConfig(algorithm="haql", episodes=4, max_steps=30000), np.random.default_rng(ss[1]), checkpoint=ck
+    )
     lr, extra, arrays = TabularLearner.load(ck)
     np.testing.assert_array_equal(lr.q, r1.learner.q)
     assert lr.h is not None and len(extra["episodes"]) == 4 and arrays["visits"].sum() == r1.visits.sum()
-    r2 = run_session(env, LearnerConfig(algorithm="haql", episodes=6, max_steps=30000),
-                     np.random.default_rng(99), checkpoint=ck, resume=True)
+    r2 = run_session(
+        env,
+        LearnerConfig(algorithm="haql", episodes=6, max_steps=30000),
+        np.random.default_rng(99),
+        checkpoint=ck,
+        resume=True,
+    )
     assert len(r2.episodes) == 6 and r2.steps[:4].tolist() == r1.steps.tolist()
     assert r2.episodes[4].heuristic_active and r2.visits.sum() > r1.visits.sum()
 
 
 def test_cores_import_without_rclpy():
-    code = ("import sys; sys.modules['rclpy'] = None\n"
-            "import haql_learner.core.session, haql_learner.core.heuristic, haql_learner.core.structure\n"
-            "import haql_learner.core.learner\n"
-            "import haql_learner.core.metrics\n")
+    code = (
+        "import sys; sys.modules['rclpy'] = None\n"
+        "import haql_learner.core.session, haql_learner.core.heuristic, haql_learner.core.structure\n"
+        "import haql_learner.core.learner\n"
+        "import haql_learner.core.metrics\n"
+    )
     subprocess.run([sys.executable, "-c", code], check=True)
 
 
@@ -316,8 +325,13 @@ def test_session_branches_after_the_heuristic_is_built(tmp_path):
     assert resumed.steps.tolist() == full.steps.tolist()
     assert [e.start_truth for e in resumed.episodes] == [e.start_truth for e in full.episodes]
     np.testing.assert_array_equal(resumed.learner.q, full.learner.q)
-    other = run(LearnerConfig(algorithm="haql", episodes=6, max_steps=5000, heuristic_connectivity=4,
-                              heuristic_tie_break="order"), checkpoint=ck4, resume=True)
+    other = run(
+        LearnerConfig(
+            algorithm="haql", episodes=6, max_steps=5000, heuristic_connectivity=4, heuristic_tie_break="order"
+        ),
+        checkpoint=ck4,
+        resume=True,
+    )
     assert other.steps[:4].tolist() == full.steps[:4].tolist()
     assert [e.start_truth for e in other.episodes] == [e.start_truth for e in full.episodes]  # same starts
     assert full.heuristic.defined_cells > 100
@@ -331,8 +345,9 @@ def test_heuristic_policy_unchanged_by_the_wrap_convention():
 
     def old_policy(d, sp):
         wrap = lambda a: (np.asarray(a) + math.pi) % (2.0 * math.pi) - math.pi  # noqa: E731
-        centres = np.array([float(wrap(sp.sector_offset + (k + 0.5) * sp.sector_width))
-                            for k in range(sp.config.heading_sectors)])
+        centres = np.array(
+            [float(wrap(sp.sector_offset + (k + 0.5) * sp.sector_width)) for k in range(sp.config.heading_sectors)]
+        )
         delta = wrap(d[:, None] - centres[None, :])
         pol = np.where(delta > 0.0, int(MacroAction.TURN_LEFT), int(MacroAction.TURN_RIGHT))
         return np.where(np.abs(delta) < sp.sector_width / 2.0 - 1e-9, int(MacroAction.AHEAD), pol).reshape(-1)
@@ -344,6 +359,7 @@ def test_heuristic_policy_unchanged_by_the_wrap_convention():
         for offset in (None, 0.0):
             sp = StateSpace(StateSpaceConfig(cells_x=len(d), cells_y=1, heading_sectors=sectors, sector_offset=offset))
             z = np.zeros((1, len(d)), dtype=np.int64)
-            h_new = RobotHeuristic(space=sp, direction=d.reshape(1, -1), iteration=z, sketch=z.astype(bool),
-                                   goal_cells=[])
+            h_new = RobotHeuristic(
+                space=sp, direction=d.reshape(1, -1), iteration=z, sketch=z.astype(bool), goal_cells=[]
+            )
             assert np.array_equal(h_new.policy, old_policy(d, sp)), (sectors, offset)

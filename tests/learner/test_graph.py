@@ -32,9 +32,31 @@ SEED, EPISODES, CAP, PARTICLES = 3, 5, 400, 2000
 
 def _launch_cmd(tmp_path, bag, algorithms="haql,q", cap=CAP, episodes=EPISODES, localization="truth"):
     y = write_small_map(tmp_path / "map")
-    cmd = [sys.executable, "-m", "haql_learner.cli.launcher", "--algorithms", algorithms, "--sessions", "1",
-           "--episodes", str(episodes), "--max-steps", str(cap), "--seed", str(SEED), "--map", str(y),
-           "--particles", str(PARTICLES), "--bag", str(bag), "--timeout", "30", "--param", "visit_threshold=1.0"]
+    cmd = [
+        sys.executable,
+        "-m",
+        "haql_learner.cli.launcher",
+        "--algorithms",
+        algorithms,
+        "--sessions",
+        "1",
+        "--episodes",
+        str(episodes),
+        "--max-steps",
+        str(cap),
+        "--seed",
+        str(SEED),
+        "--map",
+        str(y),
+        "--particles",
+        str(PARTICLES),
+        "--bag",
+        str(bag),
+        "--timeout",
+        "30",
+        "--param",
+        "visit_threshold=1.0",
+    ]
     if localization == "truth":
         cmd += ["--executable", f"mcl={HELPER}"]
     for k, v in GEOMETRY.items():
@@ -45,14 +67,23 @@ def _launch_cmd(tmp_path, bag, algorithms="haql,q", cap=CAP, episodes=EPISODES, 
 def _in_process(alg, map_yaml, localization):
     """Steps per episode and the (episode, estimate, ground truth) of every step, in-process."""
     lss, sim_seed, mcl_seed = robot_session_seeds(SEED, 0)
-    env = SimulatedRobot(SimulatedRobotConfig(sim_seed=sim_seed, mcl_seed=mcl_seed, map_yaml=str(map_yaml),
-                                              particles=PARTICLES, localization=localization))
+    env = SimulatedRobot(
+        SimulatedRobotConfig(
+            sim_seed=sim_seed, mcl_seed=mcl_seed, map_yaml=str(map_yaml), particles=PARTICLES, localization=localization
+        )
+    )
     space, goal = geometry_from_values(GEOMETRY)
     cfg = LearnerConfig(algorithm=alg, episodes=EPISODES, max_steps=CAP, visit_threshold=1.0)
     path = []
     try:
-        res = run_session(env, cfg, np.random.default_rng(lss), space=space, goal=goal,
-                          on_step=lambda r: path.append((r.episode, *r.estimate, *r.ground_truth)))
+        res = run_session(
+            env,
+            cfg,
+            np.random.default_rng(lss),
+            space=space,
+            goal=goal,
+            on_step=lambda r: path.append((r.episode, *r.estimate, *r.ground_truth)),
+        )
     finally:
         env.close()
     return res.steps, np.asarray(path)
@@ -75,7 +106,7 @@ def test_graph_with_mcl_node_matches_in_process_driver(tmp_path):
             graph = data.paths[(alg, 0, ep)]
             assert graph.shape == mine.shape
             np.testing.assert_array_equal(graph[:, [0, 1, 3, 4]], mine[:, [0, 1, 3, 4]])  # x, y bit for bit
-            np.testing.assert_allclose(graph[:, [2, 5]], mine[:, [2, 5]], atol=1e-12)     # heading via quaternion
+            np.testing.assert_allclose(graph[:, [2, 5]], mine[:, [2, 5]], atol=1e-12)  # heading via quaternion
     assert any(e["reached_goal"] for e in data.episodes)
 
 
@@ -85,11 +116,11 @@ def test_graph_run_records_bag_and_matches_in_process_driver(tmp_path):
     cmd, y = _launch_cmd(tmp_path, bag)
     r = subprocess.run(cmd, capture_output=True, text=True, timeout=220)
     assert r.returncode == 0, r.stdout + r.stderr
-    data = load_bag(bag)                       # mcap reader + ros2 decoder from the bag's own schemas
+    data = load_bag(bag)  # mcap reader + ros2 decoder from the bag's own schemas
     for alg in ("haql", "q"):
         ids, m = steps_matrix(data.episodes, alg)
         assert ids == [0] and m.shape == (1, EPISODES)
-        np.testing.assert_array_equal(m[0], _in_process(alg, y, "truth")[0])   # same seed, same episode lengths
+        np.testing.assert_array_equal(m[0], _in_process(alg, y, "truth")[0])  # same seed, same episode lengths
     goals = [e for e in data.episodes if e["reached_goal"]]
     assert len(goals) >= 6 and all(e["steps"] < CAP and e["ground_truth_in_goal"] for e in goals)
     assert ("haql", 0) in data.heuristics and ("q", 0, 5) in data.paths
@@ -120,7 +151,7 @@ def test_killed_node_stops_the_run_with_a_readable_bag(tmp_path):
     from mcap.reader import make_reader
 
     with open(bag, "rb") as f:
-        summary = make_reader(f).get_summary()      # complete file: summary written at close
+        summary = make_reader(f).get_summary()  # complete file: summary written at close
     assert summary is not None and summary.statistics.message_count > 0
 
 
@@ -138,8 +169,21 @@ def test_learner_node_resumes_from_its_checkpoint(ros, tmp_path):
     ck = tmp_path / "q.npz"
 
     def learner(*extra):
-        args = ["--ros-args", "-p", "algorithm:=q", "-p", "episodes:=5", "-p", "max_steps:=400",
-                "-p", f"checkpoint:={ck}", "-p", "use_heuristic_node:=false", "-p", "wait_for_subscribers:=1"]
+        args = [
+            "--ros-args",
+            "-p",
+            "algorithm:=q",
+            "-p",
+            "episodes:=5",
+            "-p",
+            "max_steps:=400",
+            "-p",
+            f"checkpoint:={ck}",
+            "-p",
+            "use_heuristic_node:=false",
+            "-p",
+            "wait_for_subscribers:=1",
+        ]
         for g in geo:
             args += ["-p", g]
         return ros.run("haql_learner", "learner", *args, *extra, name="learner")
@@ -156,8 +200,8 @@ def test_learner_node_resumes_from_its_checkpoint(ros, tmp_path):
     ros.wait_until(lambda: {m.episode for m in summaries} >= {1, 2, 3, 4, 5}, "episodes up to 5", 120, watch=[])
     assert second.wait(30) == 0
     episodes = [m.episode for m in summaries]
-    assert len(episodes) == len(set(episodes))     # nothing run twice
-    assert set(range(saved + 1, 6)) <= set(episodes)   # continued after the checkpoint to the end
+    assert len(episodes) == len(set(episodes))  # nothing run twice
+    assert set(range(saved + 1, 6)) <= set(episodes)  # continued after the checkpoint to the end
     assert "done, steps per episode" in second.log()
 
 
@@ -174,22 +218,35 @@ def test_heuristic_node_builds_from_the_records_of_the_request_and_answers_queri
     space, goal = geometry_from_values(GEOMETRY)
     ck = tmp_path / "haql.npz"
     cfg = LearnerConfig(algorithm="haql", episodes=3, max_steps=300, visit_threshold=1.0)
-    run_session(IdealizedRobot(np.random.default_rng(0), size=(2.5, 2.5)), cfg, np.random.default_rng(1),
-                space=space, goal=goal, checkpoint=ck)
+    run_session(
+        IdealizedRobot(np.random.default_rng(0), size=(2.5, 2.5)),
+        cfg,
+        np.random.default_rng(1),
+        space=space,
+        goal=goal,
+        checkpoint=ck,
+    )
     _, _, arrays = TabularLearner.load(ck)
     st = StructureFromExploration(space)
     st.visits, st.moves, st.failures = arrays["visits"], arrays["moves"], arrays["failures"]
     expected = build_robot_heuristic(st, goal, 1.0, 1, connectivity=4, tie_break="order")  # not the defaults
-    assert expected.defined_cells > len(expected.goal_cells)       # a non-trivial heuristic to compare
+    assert expected.defined_cells > len(expected.goal_cells)  # a non-trivial heuristic to compare
     geo = [a for k, v in GEOMETRY.items() for a in ("-p", f"{k}:={v}")]
     node = ros.run("haql_learner", "heuristic", "--ros-args", *geo)
     build = ros.wait_for_service(BuildHeuristic, "build_heuristic", timeout=60.0, watch=[node])
     records = {k: arrays[k].ravel().tolist() for k in ("visits", "moves", "failures")}
-    short = call_service(build, BuildHeuristic.Request(visit_threshold=1.0, **{**records, "moves": [1, 2]}),
-                         ros.executor, 20.0)
+    short = call_service(
+        build, BuildHeuristic.Request(visit_threshold=1.0, **{**records, "moves": [1, 2]}), ros.executor, 20.0
+    )
     assert not short.success and "moves has 2 values" in short.message  # mis-sized records build nothing
-    res = call_service(build, BuildHeuristic.Request(visit_threshold=1.0, connectivity=4, tie_break="order",
-                                                     stamp=conv.stamp_from_ns(123), **records), ros.executor, 20.0)
+    res = call_service(
+        build,
+        BuildHeuristic.Request(
+            visit_threshold=1.0, connectivity=4, tie_break="order", stamp=conv.stamp_from_ns(123), **records
+        ),
+        ros.executor,
+        20.0,
+    )
     assert res.success, res.message
     got = conv.heuristic_from_msg(res.heuristic, space)
     np.testing.assert_array_equal(got.policy, expected.policy)
@@ -228,9 +285,27 @@ def test_robot_bench_reports_both_rates_for_the_same_run(tmp_path, capsys):
 
 def test_main_job_records_a_bag_and_writes_the_report(tmp_path):
     """haql-main (the README's main command) end to end, shortened: demo room, 1 episode, 30-step cap."""
-    r = subprocess.run([sys.executable, "-m", "haql_learner.cli.main_job", "--arena", "demo", "--episodes", "1",
-                        "--max-steps", "30", "--particles", "2000", "--run-name", "smoke"],
-                       cwd=tmp_path, capture_output=True, text=True, timeout=200)
+    r = subprocess.run(
+        [
+            sys.executable,
+            "-m",
+            "haql_learner.cli.main_job",
+            "--arena",
+            "demo",
+            "--episodes",
+            "1",
+            "--max-steps",
+            "30",
+            "--particles",
+            "2000",
+            "--run-name",
+            "smoke",
+        ],
+        cwd=tmp_path,
+        capture_output=True,
+        text=True,
+        timeout=200,
+    )
     assert r.returncode == 0, r.stdout + r.stderr
     assert "haql-main: report" in r.stdout
     assert (tmp_path / "bags" / "smoke.mcap").stat().st_size > 0

@@ -25,10 +25,15 @@ class _Recorded:
 
 
 def _stub_launch(monkeypatch):
-    names = {"launch": ["LaunchDescription"],
-             "launch.actions": ["DeclareLaunchArgument", "EmitEvent", "OpaqueFunction", "RegisterEventHandler"],
-             "launch.event_handlers": ["OnProcessExit"], "launch.events": ["Shutdown"],
-             "launch.substitutions": ["LaunchConfiguration"], "launch_ros": [], "launch_ros.actions": ["Node"]}
+    names = {
+        "launch": ["LaunchDescription"],
+        "launch.actions": ["DeclareLaunchArgument", "EmitEvent", "OpaqueFunction", "RegisterEventHandler"],
+        "launch.event_handlers": ["OnProcessExit"],
+        "launch.events": ["Shutdown"],
+        "launch.substitutions": ["LaunchConfiguration"],
+        "launch_ros": [],
+        "launch_ros.actions": ["Node"],
+    }
     for mod, classes in names.items():
         m = types.ModuleType(mod)
         for c in classes:
@@ -87,8 +92,13 @@ def test_launch_file_starts_resolvable_nodes_with_declared_parameters(monkeypatc
     args, entities = _launch(monkeypatch)
     nodes = [e for e in entities if type(e).__name__ == "Node"]
     started = {(n.kwargs["package"], n.kwargs["executable"]) for n in nodes}
-    assert started == {("haql_sim", "simulator"), ("haql_localization", "mcl"), ("haql_learner", "heuristic"),
-                       ("haql_learner", "learner"), ("haql_ros", "recorder")}
+    assert started == {
+        ("haql_sim", "simulator"),
+        ("haql_localization", "mcl"),
+        ("haql_learner", "heuristic"),
+        ("haql_learner", "learner"),
+        ("haql_ros", "recorder"),
+    }
     for n in nodes:
         pkg, exe = n.kwargs["package"], n.kwargs["executable"]
         assert resolve_executable(pkg, exe).exists()

@@ -48,8 +48,9 @@ def _decoder(channel: dict):
     from mcap.records import Schema
     from mcap_ros2.decoder import DecoderFactory
 
-    schema = Schema(id=1, name=channel["schemaName"], encoding=channel["schemaEncoding"],
-                    data=channel["schema"].encode())
+    schema = Schema(
+        id=1, name=channel["schemaName"], encoding=channel["schemaEncoding"], data=channel["schema"].encode()
+    )
     return DecoderFactory().decoder_for(channel["encoding"], schema)
 
 
@@ -103,10 +104,36 @@ def live_run(tmp_path_factory):
     y = write_small_map(tmp / "map")
     bag = tmp / "bags" / "run.mcap"
     port = _free_port()
-    cmd = [sys.executable, "-m", "haql_learner.cli.launcher", "--algorithms", "haql", "--sessions", "1",
-           "--episodes", str(EPISODES), "--acceleration-episode", "3", "--max-steps", str(CAP), "--seed", str(SEED),
-           "--map", str(y), "--particles", str(PARTICLES), "--bag", str(bag), "--timeout", "30",
-           "--set", "visit_threshold=1.0", "--live", "--live-port", str(port)]
+    cmd = [
+        sys.executable,
+        "-m",
+        "haql_learner.cli.launcher",
+        "--algorithms",
+        "haql",
+        "--sessions",
+        "1",
+        "--episodes",
+        str(EPISODES),
+        "--acceleration-episode",
+        "3",
+        "--max-steps",
+        str(CAP),
+        "--seed",
+        str(SEED),
+        "--map",
+        str(y),
+        "--particles",
+        str(PARTICLES),
+        "--bag",
+        str(bag),
+        "--timeout",
+        "30",
+        "--set",
+        "visit_threshold=1.0",
+        "--live",
+        "--live-port",
+        str(port),
+    ]
     for k, v in GEOMETRY.items():
         cmd += ["--set", f"{k}={v}"]
     launch = subprocess.Popen(cmd, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
@@ -121,11 +148,16 @@ def live_run(tmp_path_factory):
         with socket.socket() as held:
             held.bind(("127.0.0.1", 0))
             held.listen()
-            out["taken"] = subprocess.run(live + ["-p", f"port:={held.getsockname()[1]}"], env=env,
-                                          capture_output=True, text=True, timeout=120)
-        out["unknown"] = subprocess.run(live + ["-p", "port:=0", "-p", "topics:=[/sonar,/no_such_topic]",
-                                                "-p", "topic_timeout:=2.0"], env=env, capture_output=True,
-                                        text=True, timeout=120)
+            out["taken"] = subprocess.run(
+                live + ["-p", f"port:={held.getsockname()[1]}"], env=env, capture_output=True, text=True, timeout=120
+            )
+        out["unknown"] = subprocess.run(
+            live + ["-p", "port:=0", "-p", "topics:=[/sonar,/no_such_topic]", "-p", "topic_timeout:=2.0"],
+            env=env,
+            capture_output=True,
+            text=True,
+            timeout=120,
+        )
         out["running_after"] = launch.poll() is None
         out["channels"], out["decoded"] = asyncio.run(_client(port, time.monotonic() + 120))
         stdout, stderr = launch.communicate(timeout=200)
@@ -144,7 +176,8 @@ def _bag(bag: Path, topics):
     out = {t: [] for t in topics}
     with open(bag, "rb") as f:
         for _, channel, message, msg in make_reader(f, decoder_factories=[DecoderFactory()]).iter_decoded_messages(
-                topics=list(topics)):
+            topics=list(topics)
+        ):
             out[channel.topic].append((message.log_time, msg))
     return out
 
@@ -170,8 +203,11 @@ def test_run_finished_and_live_view_served_cdr(live_run):
     """The graph ran to the end; the client saw the channels with ros2msg schemas and decoded the raw CDR."""
     assert live_run["rc"] == 0, live_run["stdout"] + live_run["stderr"]
     ch = live_run["channels"]
-    for topic, type_name in (("/sonar", "haql_msgs/msg/SonarArray"), ("/odom", "nav_msgs/msg/Odometry"),
-                             ("/mcl_pose", "geometry_msgs/msg/PoseWithCovarianceStamped")):
+    for topic, type_name in (
+        ("/sonar", "haql_msgs/msg/SonarArray"),
+        ("/odom", "nav_msgs/msg/Odometry"),
+        ("/mcl_pose", "geometry_msgs/msg/PoseWithCovarianceStamped"),
+    ):
         assert ch[topic]["encoding"] == "cdr" and ch[topic]["schemaEncoding"] == "ros2msg"
         assert ch[topic]["schemaName"] == type_name
     dec = live_run["decoded"]
@@ -221,8 +257,10 @@ def test_tf_tree_chains_map_odom_base_link_and_equals_the_estimate(live_run):
 
 def test_heuristic_arrows_match_the_heuristic_message_cell_for_cell(live_run):
     """scene/heuristic after the heuristic: one ARROW per defined cell (id = cell), centred, along its direction."""
-    data = _bag(live_run["bag"], ["/heuristic", "/scene/heuristic", "/scene/policy", "/greedy_policy",
-                                  "/scene/walls", "/scene/sonar"])
+    data = _bag(
+        live_run["bag"],
+        ["/heuristic", "/scene/heuristic", "/scene/policy", "/greedy_policy", "/scene/walls", "/scene/sonar"],
+    )
     assert len(data["/heuristic"]) == 1
     h = data["/heuristic"][0][1]
     d = np.asarray(h.direction, dtype=np.float64).reshape(h.rows, h.cols)

@@ -96,9 +96,11 @@ def test_crashed_worker_and_raising_task_are_named(ray_local):
 
 
 def test_local_backend_does_not_import_ray(tmp_path):
-    code = ("import sys; from haql_core.experiments import reproduce_cli; "
-            f"rc = reproduce_cli.main({[*GRID, '--workers', '1', '--out', str(tmp_path)]!r}); "
-            "assert rc == 0, rc; assert 'ray' not in sys.modules, 'ray imported'")
+    code = (
+        "import sys; from haql_core.experiments import reproduce_cli; "
+        f"rc = reproduce_cli.main({[*GRID, '--workers', '1', '--out', str(tmp_path)]!r}); "
+        "assert rc == 0, rc; assert 'ray' not in sys.modules, 'ray imported'"
+    )
     subprocess.run([sys.executable, "-c", code], check=True, timeout=120)
 
 
@@ -112,8 +114,20 @@ def test_robot_sweep_branches_equal_whole_sessions_and_failures_are_rows(ray_loc
     # eta = 5 (the default) branched from the shared episode-4 checkpoints must equal reproduce's HAQL sessions
     assert driver.main([*ROBOT, "--workers", "1", "--out", str(tmp_path / "ref")]) == 0
     out = tmp_path / "sweep"
-    base = ["robot", "--env", "ideal", "--sessions", "2", "--episodes", "6", "--max-steps", "300", "--no-progress",
-            "--out", str(out)]
+    base = [
+        "robot",
+        "--env",
+        "ideal",
+        "--sessions",
+        "2",
+        "--episodes",
+        "6",
+        "--max-steps",
+        "300",
+        "--no-progress",
+        "--out",
+        str(out),
+    ]
     assert sweep.main([*base, "--param", "eta=1,5"]) == 0
     ref = _robot_sessions(tmp_path / "ref")
     for k in ("haql_000.json", "haql_001.json", "q_000.json", "q_001.json"):
@@ -130,8 +144,21 @@ def test_robot_sweep_branches_equal_whole_sessions_and_failures_are_rows(ray_loc
 
 def test_grid_sweep_invalid_combination_is_a_named_failure(ray_local, tmp_path, capsys):
     out = tmp_path / "g"
-    argv = ["grid", "6.2.3", "--sessions", "2", "--episodes", "12", "--variants", "none", "--no-progress",
-            "--out", str(out), "--param", "move_episode=6,12"]
+    argv = [
+        "grid",
+        "6.2.3",
+        "--sessions",
+        "2",
+        "--episodes",
+        "12",
+        "--variants",
+        "none",
+        "--no-progress",
+        "--out",
+        str(out),
+        "--param",
+        "move_episode=6,12",
+    ]
     assert sweep.main(argv) == 1  # move_episode=12 needs more than 12 episodes
     import pandas as pd
 
@@ -144,12 +171,15 @@ def test_grid_sweep_invalid_combination_is_a_named_failure(ray_local, tmp_path, 
     assert "trial move_episode=12 session 0 failed" in err and "trial move_episode=12 session 1 failed" in err
 
 
-@pytest.mark.parametrize("param,message", [
-    ("etaa=1,2", "haql-sweep: error: --param etaa: unknown parameter; choose from "),
-    ("eta=1,x", "haql-sweep: error: --param eta: 'x' is not a number"),
-    ("heuristic_connectivity=6", "haql-sweep: error: --param heuristic_connectivity: '6' is not one of 4, 8"),
-    ("eta", "haql-sweep: error: --param 'eta': expected NAME=V1,V2,... (e.g. eta=1,2,5)"),
-])
+@pytest.mark.parametrize(
+    "param,message",
+    [
+        ("etaa=1,2", "haql-sweep: error: --param etaa: unknown parameter; choose from "),
+        ("eta=1,x", "haql-sweep: error: --param eta: 'x' is not a number"),
+        ("heuristic_connectivity=6", "haql-sweep: error: --param heuristic_connectivity: '6' is not one of 4, 8"),
+        ("eta", "haql-sweep: error: --param 'eta': expected NAME=V1,V2,... (e.g. eta=1,2,5)"),
+    ],
+)
 def test_bad_sweep_parameter_is_one_line_exit_2(param, message, tmp_path, capsys):
     assert sweep.main(["robot", "--env", "ideal", "--param", param, "--out", str(tmp_path / "s")]) == 2
     err = capsys.readouterr().err.strip().splitlines()
@@ -183,9 +213,21 @@ def test_reproduce_through_ray_address_of_a_started_cluster(tmp_path):
     port = _free_port()
     temp = Path(f"/tmp/haql-ray-{os.getpid()}")  # Ray's socket paths must stay short
     head = subprocess.Popen(
-        [str(ray_bin), "start", "--head", "--block", f"--port={port}", "--num-cpus=1", "--include-dashboard=false",
-         f"--temp-dir={temp}", "--disable-usage-stats"],
-        stdout=subprocess.PIPE, stderr=subprocess.STDOUT, start_new_session=True)
+        [
+            str(ray_bin),
+            "start",
+            "--head",
+            "--block",
+            f"--port={port}",
+            "--num-cpus=1",
+            "--include-dashboard=false",
+            f"--temp-dir={temp}",
+            "--disable-usage-stats",
+        ],
+        stdout=subprocess.PIPE,
+        stderr=subprocess.STDOUT,
+        start_new_session=True,
+    )
     try:
         deadline = time.time() + 90
         while time.time() < deadline:
@@ -198,9 +240,23 @@ def test_reproduce_through_ray_address_of_a_started_cluster(tmp_path):
             pytest.fail("ray start --head did not open its port in 90 s")
         local = tmp_path / "local"
         assert reproduce_cli.main([*GRID, "--workers", "1", "--out", str(local)]) == 0
-        r = subprocess.run([sys.executable, "-m", "haql_core.experiments.reproduce_cli", *GRID, "--backend", "ray",
-                            "--ray-address", f"127.0.0.1:{port}", "--out", str(tmp_path / "cluster")],
-                           capture_output=True, text=True, timeout=240)
+        r = subprocess.run(
+            [
+                sys.executable,
+                "-m",
+                "haql_core.experiments.reproduce_cli",
+                *GRID,
+                "--backend",
+                "ray",
+                "--ray-address",
+                f"127.0.0.1:{port}",
+                "--out",
+                str(tmp_path / "cluster"),
+            ],
+            capture_output=True,
+            text=True,
+            timeout=240,
+        )
         assert r.returncode == 0, r.stderr[-3000:]
         _assert_grid_equal(local, tmp_path / "cluster")
         runs = [json.loads(x) for x in (tmp_path / "cluster" / "runs.jsonl").read_text().splitlines()]
@@ -212,9 +268,27 @@ def test_reproduce_through_ray_address_of_a_started_cluster(tmp_path):
 
 def test_interrupted_sweep_resumes_without_redoing_finished_trials(tmp_path):
     out = tmp_path / "s"
-    argv = [sys.executable, "-m", "haql_learner.cli.sweep", "robot", "--env", "ideal", "--sessions", "4",
-            "--episodes", "6", "--max-steps", "400", "--workers", "1", "--no-progress", "--out", str(out),
-            "--param", "eta=2,5"]
+    argv = [
+        sys.executable,
+        "-m",
+        "haql_learner.cli.sweep",
+        "robot",
+        "--env",
+        "ideal",
+        "--sessions",
+        "4",
+        "--episodes",
+        "6",
+        "--max-steps",
+        "400",
+        "--workers",
+        "1",
+        "--no-progress",
+        "--out",
+        str(out),
+        "--param",
+        "eta=2,5",
+    ]
     proc = subprocess.Popen(argv, stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
     done = []
     try:

@@ -36,9 +36,29 @@ def _run(*argv, cwd=None, timeout=120):
 
 def _launch_cmd(tmp_path, bag, episodes=3, cap=100000):
     y = write_small_map(tmp_path / "map")
-    cmd = [sys.executable, "-m", "haql_learner.cli.launcher", "--algorithms", "q", "--sessions", "1", "--episodes",
-           str(episodes), "--max-steps", str(cap), "--seed", "3", "--map", str(y), "--bag", str(bag),
-           "--timeout", "30", "--executable", f"mcl={HELPER}"]
+    cmd = [
+        sys.executable,
+        "-m",
+        "haql_learner.cli.launcher",
+        "--algorithms",
+        "q",
+        "--sessions",
+        "1",
+        "--episodes",
+        str(episodes),
+        "--max-steps",
+        str(cap),
+        "--seed",
+        "3",
+        "--map",
+        str(y),
+        "--bag",
+        str(bag),
+        "--timeout",
+        "30",
+        "--executable",
+        f"mcl={HELPER}",
+    ]
     for k, v in GEOMETRY.items():
         cmd += ["--geometry", f"{k}={v}"]
     return cmd
@@ -103,16 +123,20 @@ def test_launcher_reports_a_killed_recorder_as_a_failure_with_the_recovery_comma
 
 
 # -- finding 3: parameters ------------------------------------------------------------------------------------
-BAD_LEARNER = [("unknown", ["--ros-args", "-p", "episode:=3"], "episode"),
-               ("nan", ["--ros-args", "-p", "eta:=nan"], "eta"),
-               ("range", ["--ros-args", "-p", "gamma:=1.0"], "gamma"),
-               ("range2", ["--ros-args", "-p", "timeout:=-1.0"], "timeout"),
-               ("malformed", ["--ros-args", "-p", "seed"], "--ros-args"),
-               ("bogus", ["--ros-args", "--bogus"], "--bogus")]
-BAD_HEURISTIC = [("unknown", ["--ros-args", "-p", "foo:=1"], "foo"),
-                 ("nan", ["--ros-args", "-p", "eta:=nan"], "eta"),
-                 ("range", ["--ros-args", "-p", "visit_threshold:=-1.0"], "visit_threshold"),
-                 ("malformed", ["--ros-args", "-p", "seed"], "--ros-args")]
+BAD_LEARNER = [
+    ("unknown", ["--ros-args", "-p", "episode:=3"], "episode"),
+    ("nan", ["--ros-args", "-p", "eta:=nan"], "eta"),
+    ("range", ["--ros-args", "-p", "gamma:=1.0"], "gamma"),
+    ("range2", ["--ros-args", "-p", "timeout:=-1.0"], "timeout"),
+    ("malformed", ["--ros-args", "-p", "seed"], "--ros-args"),
+    ("bogus", ["--ros-args", "--bogus"], "--bogus"),
+]
+BAD_HEURISTIC = [
+    ("unknown", ["--ros-args", "-p", "foo:=1"], "foo"),
+    ("nan", ["--ros-args", "-p", "eta:=nan"], "eta"),
+    ("range", ["--ros-args", "-p", "visit_threshold:=-1.0"], "visit_threshold"),
+    ("malformed", ["--ros-args", "-p", "seed"], "--ros-args"),
+]
 
 
 def _refuse_all(exe: str, cases):
@@ -127,14 +151,17 @@ def test_heuristic_node_refuses_bad_parameters_in_one_line(tmp_path):
     _refuse_all("heuristic", BAD_HEURISTIC)
 
 
-@pytest.mark.parametrize("args, needle", [
-    (["--param", "episode=3"], "episode"),
-    (["--eta", "nan"], "eta"),
-    (["--param", "gamma=1.0"], "gamma"),
-    (["--param", "visit_threshold=-1"], "visit_threshold"),
-    (["--geometry", "cells_x=0"], "cells_x"),
-    (["--map", "MAPDIR/weird.yaml"], "mode"),
-])
+@pytest.mark.parametrize(
+    "args, needle",
+    [
+        (["--param", "episode=3"], "episode"),
+        (["--eta", "nan"], "eta"),
+        (["--param", "gamma=1.0"], "gamma"),
+        (["--param", "visit_threshold=-1"], "visit_threshold"),
+        (["--geometry", "cells_x=0"], "cells_x"),
+        (["--map", "MAPDIR/weird.yaml"], "mode"),
+    ],
+)
 def test_launcher_refuses_bad_values_before_starting_anything(tmp_path, args, needle):
     y = write_small_map(tmp_path / "map")
     (tmp_path / "map" / "weird.yaml").write_text(y.read_text() + "mode: weird\n")
@@ -153,9 +180,15 @@ def test_launcher_coerces_an_integer_for_a_float_parameter():
 
 
 @pytest.mark.parametrize("cmd", ["run", "reproduce"])
-@pytest.mark.parametrize("args, needle", [(["--eta", "nan"], "eta"), (["--gamma", "1.0"], "gamma"),
-                                          (["--visit-threshold", "-1"], "visit_threshold"),
-                                          (["--map", "MAPDIR/weird.yaml"], "mode")])
+@pytest.mark.parametrize(
+    "args, needle",
+    [
+        (["--eta", "nan"], "eta"),
+        (["--gamma", "1.0"], "gamma"),
+        (["--visit-threshold", "-1"], "visit_threshold"),
+        (["--map", "MAPDIR/weird.yaml"], "mode"),
+    ],
+)
 def test_haql_robot_refuses_bad_values_before_any_work(tmp_path, cmd, args, needle):
     y = write_small_map(tmp_path / "map")
     (tmp_path / "map" / "weird.yaml").write_text(y.read_text() + "mode: weird\n")
@@ -167,10 +200,15 @@ def test_haql_robot_refuses_bad_values_before_any_work(tmp_path, cmd, args, need
 
 
 # -- finding 4: resume verifies ------------------------------------------------------------------------------
-def _reproduce(out: Path):
-    r = _run("haql_learner.cli.driver", "reproduce", "--env", "ideal", "--sessions", "2", "--episodes", "5",
-             "--acceleration-episode", "3", "--workers", "1", "--no-analysis", "--out", str(out))
-    assert r.returncode == 0, r.stderr
+_REPRODUCE = (
+    "reproduce --env ideal --sessions 2 --episodes 5 --acceleration-episode 3 --workers 1 --no-analysis".split()
+)
+
+
+def _reproduce(out: Path, *extra: str, check: bool = True):
+    r = _run("haql_learner.cli.driver", *_REPRODUCE, *extra, "--out", str(out))
+    if check:
+        assert r.returncode == 0, r.stderr
     return r
 
 
@@ -189,10 +227,10 @@ def test_truncated_session_files_are_rerun_with_results_equal_to_an_uninterrupte
     _reproduce(whole)
     _reproduce(resumed)
     npz = resumed / "sessions" / "haql_001.npz"
-    npz.write_bytes(npz.read_bytes()[:200])                       # truncated NPZ
+    npz.write_bytes(npz.read_bytes()[:200])  # truncated NPZ
     js = resumed / "sessions" / "q_000.json"
-    js.write_text(js.read_text()[:300])                           # truncated JSON
-    (resumed / "sessions" / "q_001.npz").unlink()                 # missing NPZ
+    js.write_text(js.read_text()[:300])  # truncated JSON
+    (resumed / "sessions" / "q_001.npz").unlink()  # missing NPZ
     r = _reproduce(resumed)
     assert "3 of 4 sessions" not in r.stdout and "1 of 4 sessions already done" in r.stdout, r.stdout
     for name in ("haql_001.npz", "q_000.json", "q_001.npz"):
@@ -204,8 +242,7 @@ def test_truncated_session_files_are_rerun_with_results_equal_to_an_uninterrupte
 def test_reproduce_names_an_unreadable_config_and_the_settings_that_differ(tmp_path):
     out = tmp_path / "out"
     _reproduce(out)
-    r = _run("haql_learner.cli.driver", "reproduce", "--env", "ideal", "--sessions", "2", "--episodes", "5",
-             "--acceleration-episode", "3", "--eta", "7", "--workers", "1", "--no-analysis", "--out", str(out))
+    r = _reproduce(out, "--eta", "7", check=False)
     line = _one_line_error(r)
     assert "learner.eta" in line and "5.0" in line and "7.0" in line
     cfg = out / "config.json"
@@ -216,10 +253,28 @@ def test_reproduce_names_an_unreadable_config_and_the_settings_that_differ(tmp_p
 
 def test_kill9_of_reproduce_leaves_no_worker(tmp_path):
     out = tmp_path / "out"
-    with started([sys.executable, "-m", "haql_learner.cli.driver", "reproduce", "--env", "ideal",
-                  "--sessions", "40", "--episodes", "30", "--workers", "2", "--no-analysis",
-                  "--out", str(out)],
-                 stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True) as proc:
+    with started(
+        [
+            sys.executable,
+            "-m",
+            "haql_learner.cli.driver",
+            "reproduce",
+            "--env",
+            "ideal",
+            "--sessions",
+            "40",
+            "--episodes",
+            "30",
+            "--workers",
+            "2",
+            "--no-analysis",
+            "--out",
+            str(out),
+        ],
+        stdout=subprocess.DEVNULL,
+        stderr=subprocess.PIPE,
+        text=True,
+    ) as proc:
         deadline = time.monotonic() + 60
         while time.monotonic() < deadline and not list((out / "sessions").glob("*.json")):
             time.sleep(0.2)
@@ -236,12 +291,24 @@ def test_output_paths_that_cannot_be_written_give_one_line(tmp_path):
     blocker = tmp_path / "file"
     blocker.write_text("x")
     out = _reproduce(tmp_path / "res") and tmp_path / "res"
-    cases = [("haql_learner.cli.analysis", str(out), "--out", str(blocker / "report")),
-             ("haql_learner.cli.driver", "reproduce", "--env", "ideal", "--sessions", "1", "--episodes", "1",
-              "--out", str(blocker / "robot")),
-             ("haql_learner.cli.driver", "run", "--env", "ideal", "--episodes", "1", "--out", str(blocker / "run")),
-             ("haql_core.cli", "fig61", "--structure-episodes", "1", "--out", str(blocker / "fig")),
-             ("haql_learner.cli.launcher", "--bag", str(blocker / "x.mcap"))]
+    cases = [
+        ("haql_learner.cli.analysis", str(out), "--out", str(blocker / "report")),
+        (
+            "haql_learner.cli.driver",
+            "reproduce",
+            "--env",
+            "ideal",
+            "--sessions",
+            "1",
+            "--episodes",
+            "1",
+            "--out",
+            str(blocker / "robot"),
+        ),
+        ("haql_learner.cli.driver", "run", "--env", "ideal", "--episodes", "1", "--out", str(blocker / "run")),
+        ("haql_core.cli", "fig61", "--structure-episodes", "1", "--out", str(blocker / "fig")),
+        ("haql_learner.cli.launcher", "--bag", str(blocker / "x.mcap")),
+    ]
     for argv in cases:
         r = _run(*argv)
         line = _one_line_error(r)

@@ -10,10 +10,18 @@ from haql_localization.core import SonarGeometry
 from haql_localization.kernels import cast_rays_ref
 
 RES = 0.05
-MOUNTS = np.array([[0.069, 0.136, math.radians(90)], [0.114, 0.119, math.radians(50)],
-                   [0.148, 0.078, math.radians(30)], [0.166, 0.027, math.radians(10)],
-                   [0.166, -0.027, math.radians(-10)], [0.148, -0.078, math.radians(-30)],
-                   [0.114, -0.119, math.radians(-50)], [0.069, -0.136, math.radians(-90)]])
+MOUNTS = np.array(
+    [
+        [0.069, 0.136, math.radians(90)],
+        [0.114, 0.119, math.radians(50)],
+        [0.148, 0.078, math.radians(30)],
+        [0.166, 0.027, math.radians(10)],
+        [0.166, -0.027, math.radians(-10)],
+        [0.148, -0.078, math.radians(-30)],
+        [0.114, -0.119, math.radians(-50)],
+        [0.069, -0.136, math.radians(-90)],
+    ]
+)
 SONAR = SonarGeometry(MOUNTS, math.radians(15.0), 0.1, 3.0)
 
 
@@ -34,8 +42,9 @@ def asymmetric_map() -> OccupancyMap:
     return rect_map(4.0, 3.0, [(1.0, 0.0, 1.1, 1.2), (1.0, 1.1, 1.8, 1.2), (2.8, 1.9, 3.2, 2.3)])
 
 
-def sonar_ranges(occ_map: OccupancyMap, pose, sonar: SonarGeometry = SONAR, rays: int = 3, noise: float = 0.0,
-                 rng=None) -> np.ndarray:
+def sonar_ranges(
+    occ_map: OccupancyMap, pose, sonar: SonarGeometry = SONAR, rays: int = 3, noise: float = 0.0, rng=None
+) -> np.ndarray:
     """Cone ranges: minimum over ``rays`` rays spread over each cone, from dense ray marching; optional noise."""
     x, y, th = pose
     out = np.empty(sonar.n_beams)
@@ -43,8 +52,16 @@ def sonar_ranges(occ_map: OccupancyMap, pose, sonar: SonarGeometry = SONAR, rays
     for k, (mx, my, a) in enumerate(sonar.mounts):
         sx = x + math.cos(th) * mx - math.sin(th) * my
         sy = y + math.sin(th) * mx + math.cos(th) * my
-        r = cast_rays_ref(occ_map.occupied, occ_map.origin[0], occ_map.origin[1], occ_map.resolution,
-                          np.full(rays, sx), np.full(rays, sy), th + a + offs, sonar.max_range)
+        r = cast_rays_ref(
+            occ_map.occupied,
+            occ_map.origin[0],
+            occ_map.origin[1],
+            occ_map.resolution,
+            np.full(rays, sx),
+            np.full(rays, sy),
+            th + a + offs,
+            sonar.max_range,
+        )
         out[k] = r.min()
     if noise > 0:
         hit = out < sonar.max_range

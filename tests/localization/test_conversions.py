@@ -29,10 +29,13 @@ def test_mounts_fall_back_to_the_parameter_without_message_mounts():
     assert np.allclose(geo.mounts, [[0.1, 0.3, 0.5], [0.2, -0.3, -0.5]], atol=1e-6)
 
 
-@pytest.mark.parametrize("kw, fragment", [
-    (dict(mount_x=[0.1], mount_y=[0.3]), "1 mount_x"),
-    (dict(beam_angles=[0.5]), "beam angles"),
-])
+@pytest.mark.parametrize(
+    "kw, fragment",
+    [
+        (dict(mount_x=[0.1], mount_y=[0.3]), "1 mount_x"),
+        (dict(beam_angles=[0.5]), "beam angles"),
+    ],
+)
 def test_inconsistent_arrays_are_rejected(kw, fragment):
     with pytest.raises(LocalizationError, match=fragment):
         conv.sonar_geometry_from_msg(_sonar(**kw), np.zeros((2, 2)))
@@ -51,13 +54,25 @@ def test_particle_cloud_bytes_equal_rclpy_serialization(n, frame):
     stamp = 12_345_678_901
     fast = particles_to_cdr(parts, stamp, frame)
     slow = serialize_message(particles_to_msg(parts, stamp_from_ns(stamp), frame))
-    assert len(fast) == len(slow)               # same layout (fast-cdr leaves its padding bytes uninitialised)
+    assert len(fast) == len(slow)  # same layout (fast-cdr leaves its padding bytes uninitialised)
     got, ref = deserialize_message(fast, PoseArray), deserialize_message(slow, PoseArray)
     assert got.header == ref.header and got.header.stamp.sec == 12 and got.header.stamp.nanosec == 345_678_901
 
     def rows(m):
-        return np.array([[p.position.x, p.position.y, p.position.z, p.orientation.x, p.orientation.y,
-                          p.orientation.z, p.orientation.w] for p in m.poses]).reshape(-1, 7)
+        return np.array(
+            [
+                [
+                    p.position.x,
+                    p.position.y,
+                    p.position.z,
+                    p.orientation.x,
+                    p.orientation.y,
+                    p.orientation.z,
+                    p.orientation.w,
+                ]
+                for p in m.poses
+            ]
+        ).reshape(-1, 7)
 
     np.testing.assert_array_equal(rows(got), rows(ref))
     assert len(got.poses) == n
@@ -73,5 +88,5 @@ def test_map_resolution_survives_the_float32_message_field(res):
     msg.info.origin.orientation.w = 1.0
     msg.data = [0] * 12
     back = deserialize_message(serialize_message(msg), OccupancyGrid)
-    assert back.info.resolution != res                  # float32 on the wire
+    assert back.info.resolution != res  # float32 on the wire
     assert conv.map_from_occupancy_grid(back).resolution == res

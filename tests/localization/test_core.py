@@ -88,8 +88,9 @@ def test_motion_model_mean_and_variance_match_alphas(case):
         old, new = (1.0, 2.0, 0.3), (1.5, 2.4, 1.2)
     rot1, trans, rot2, rn1, rn2 = odometry_delta(old, new)
     p[:] = old
-    K.sample_motion_odometry(p, n, rot1, trans, rot2, rn1, rn2, a1, a2, a3, a4, np.random.default_rng(1),
-                             np.cos(p[:, 2]), np.sin(p[:, 2]))
+    K.sample_motion_odometry(
+        p, n, rot1, trans, rot2, rn1, rn2, a1, a2, a3, a4, np.random.default_rng(1), np.cos(p[:, 2]), np.sin(p[:, 2])
+    )
     # the same decomposition applied by hand, with the textbook variances (Probabilistic Robotics, Table 5.6)
     var_r1 = a1 * rn1**2 + a2 * trans**2
     var_t = a3 * trans**2 + a4 * (rn1**2 + rn2**2)
@@ -112,8 +113,16 @@ def test_motion_model_mean_and_variance_match_alphas(case):
 
 
 def test_motion_model_without_noise_is_exact():
-    cfg = dataclasses.replace(BASE, alpha1=0.0, alpha2=0.0, alpha3=0.0, alpha4=0.0, resample_ess_ratio=0.0,
-                              recovery_alpha_slow=0.0, recovery_alpha_fast=0.0)  # no resampling: particles stay
+    cfg = dataclasses.replace(
+        BASE,
+        alpha1=0.0,
+        alpha2=0.0,
+        alpha3=0.0,
+        alpha4=0.0,
+        resample_ess_ratio=0.0,
+        recovery_alpha_slow=0.0,
+        recovery_alpha_fast=0.0,
+    )  # no resampling: particles stay
     mcl = MonteCarloLocalization(MAP, SONAR, cfg)
     odom0, odom1 = (5.0, -1.0, 0.5), (5.0 + 0.3 * math.cos(0.5), -1.0 + 0.3 * math.sin(0.5), 0.9)
     mcl.update(odom0, np.full(8, 3.0))  # first call: no motion
@@ -130,8 +139,22 @@ def test_backward_motion_is_not_a_half_turn():
     rot1, trans, rot2, rn1, rn2 = odometry_delta((0.0, 0.0, 0.0), (-0.5, 0.0, 0.0))
     assert abs(abs(rot1) - math.pi) < 1e-12 and rn1 < 1e-12 and rn2 < 1e-12 and abs(trans - 0.5) < 1e-12
     p = np.zeros((50_000, 3))
-    K.sample_motion_odometry(p, 50_000, rot1, trans, rot2, rn1, rn2, 0.05, 0.0, 0.0, 0.0, np.random.default_rng(0),
-                             np.ones(50_000), np.zeros(50_000))
+    K.sample_motion_odometry(
+        p,
+        50_000,
+        rot1,
+        trans,
+        rot2,
+        rn1,
+        rn2,
+        0.05,
+        0.0,
+        0.0,
+        0.0,
+        np.random.default_rng(0),
+        np.ones(50_000),
+        np.zeros(50_000),
+    )
     assert abs(p[:, 0].mean() + 0.5) < 1e-9 and np.abs(K.angle_wrap_ref(p[:, 2])).max() < 1e-9
 
 
@@ -213,8 +236,9 @@ def test_keyed_updates_depend_only_on_seed_and_data_since_global_localization():
     """With sensor stamps, what happened before a global localization (other updates, other draws) is forgotten."""
     rng = np.random.default_rng(3)
     poses = [(0.5 + 0.2 * k, 2.0, 0.1 * k) for k in range(5)]
-    seq = [((0.2 * k, 0.0, 0.1 * k), sonar_ranges(MAP, p, noise=0.02, rng=rng), 1000 + 7 * k)
-           for k, p in enumerate(poses)]
+    seq = [
+        ((0.2 * k, 0.0, 0.1 * k), sonar_ranges(MAP, p, noise=0.02, rng=rng), 1000 + 7 * k) for k, p in enumerate(poses)
+    ]
 
     def run(prefix_updates, extra_draws):
         mcl = MonteCarloLocalization(MAP, SONAR, dataclasses.replace(BASE, seed=5))
@@ -229,9 +253,8 @@ def test_keyed_updates_depend_only_on_seed_and_data_since_global_localization():
     b, pb = run(3, 17)
     np.testing.assert_array_equal(a, b)
     np.testing.assert_array_equal(pa, pb)
-    mcl = MonteCarloLocalization(MAP, SONAR, dataclasses.replace(BASE, seed=6))   # another seed, other numbers
-    c = np.array([[e.x, e.y, e.theta, e.n_particles] for e in
-                  (mcl.update(odom, r, stamp_ns=t) for odom, r, t in seq)])
+    mcl = MonteCarloLocalization(MAP, SONAR, dataclasses.replace(BASE, seed=6))  # another seed, other numbers
+    c = np.array([[e.x, e.y, e.theta, e.n_particles] for e in (mcl.update(odom, r, stamp_ns=t) for odom, r, t in seq)])
     assert not np.array_equal(a, c)
     with pytest.raises(LocalizationError, match="stamp_ns"):
         mcl.update(seq[0][0], seq[0][1], stamp_ns=-1)
@@ -270,8 +293,15 @@ def test_bad_maps_and_configs_are_rejected():
     full = rect_map(1.0, 1.0, [(0.0, 0.0, 1.0, 1.0)])
     with pytest.raises(LocalizationError, match="no free cell"):
         MonteCarloLocalization(full, SONAR, BASE)
-    for kwargs in ({"min_particles": 10, "max_particles": 5}, {"sensor_model": "laser"}, {"sigma_hit": 0.0},
-                   {"alpha1": -1.0}, {"resample_ess_ratio": 1.5}, {"max_particles": 0}, {"pf_err": float("nan")}):
+    for kwargs in (
+        {"min_particles": 10, "max_particles": 5},
+        {"sensor_model": "laser"},
+        {"sigma_hit": 0.0},
+        {"alpha1": -1.0},
+        {"resample_ess_ratio": 1.5},
+        {"max_particles": 0},
+        {"pf_err": float("nan")},
+    ):
         with pytest.raises(LocalizationError, match=next(iter(kwargs))):
             MclConfig(**kwargs)
     with pytest.raises(LocalizationError, match="mounts"):
@@ -293,9 +323,11 @@ def test_per_beam_lookup_agrees_with_pose_table():
 
 
 def test_core_imports_without_rclpy():
-    code = ("import sys; sys.modules['rclpy'] = None\n"
-            "import haql_localization.core, haql_localization.kernels, haql_localization.bench\n"
-            "assert 'rclpy' not in [m for m in sys.modules if sys.modules[m] is not None]\n")
+    code = (
+        "import sys; sys.modules['rclpy'] = None\n"
+        "import haql_localization.core, haql_localization.kernels, haql_localization.bench\n"
+        "assert 'rclpy' not in [m for m in sys.modules if sys.modules[m] is not None]\n"
+    )
     res = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=120)
     assert res.returncode == 0, res.stderr
 
@@ -303,8 +335,24 @@ def test_core_imports_without_rclpy():
 def test_bench_global_starts_reports_settling_and_rejects_unknown_fields(capsys, tmp_path):
     from haql_localization.bench import main
 
-    assert main(["--skip-speed", "--skip-accuracy", "--starts", "2", "--start-actions", "25", "--no-progress",
-                 "--set", "sigma_hit=0.3", "--out", str(tmp_path)]) == 0
+    assert (
+        main(
+            [
+                "--skip-speed",
+                "--skip-accuracy",
+                "--starts",
+                "2",
+                "--start-actions",
+                "25",
+                "--no-progress",
+                "--set",
+                "sigma_hit=0.3",
+                "--out",
+                str(tmp_path),
+            ]
+        )
+        == 0
+    )
     out = capsys.readouterr().out
     assert "global starts (2 x 25 actions, sigma_hit 0.3)" in out
     import json

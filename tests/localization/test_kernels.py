@@ -211,11 +211,35 @@ def test_cluster_estimate_matches_reference():
     w /= w.sum()
     nbx, nby, nbt = 9, 7, 36
     labels, bw = np.full(nbx * nby * nbt, -1, dtype=np.int64), np.zeros(nbx * nby * nbt)
-    scratch = [np.zeros(1000, dtype=np.int64), np.zeros(1000, dtype=np.int64), np.zeros(1000),
-               np.zeros(1000, dtype=np.int64)]
+    scratch = [
+        np.zeros(1000, dtype=np.int64),
+        np.zeros(1000, dtype=np.int64),
+        np.zeros(1000),
+        np.zeros(1000, dtype=np.int64),
+    ]
     est, cov = np.zeros(3), np.zeros((3, 3))
-    k, cw = K.cluster_estimate(p, w, np.cos(p[:, 2]), np.sin(p[:, 2]), 1000, 0.0, 0.0, 0.5, math.radians(10),
-                               nbx, nby, nbt, labels, bw, scratch[0], scratch[1], scratch[2], scratch[3], est, cov)
+    k, cw = K.cluster_estimate(
+        p,
+        w,
+        np.cos(p[:, 2]),
+        np.sin(p[:, 2]),
+        1000,
+        0.0,
+        0.0,
+        0.5,
+        math.radians(10),
+        nbx,
+        nby,
+        nbt,
+        labels,
+        bw,
+        scratch[0],
+        scratch[1],
+        scratch[2],
+        scratch[3],
+        est,
+        cov,
+    )
     r_est, r_cov, r_mass, r_cw = K.cluster_estimate_ref(p, w, 1000, 0.0, 0.0, 0.5, math.radians(10), nbx, nby, nbt)
     np.testing.assert_allclose(est, r_est, atol=1e-12)
     np.testing.assert_allclose(cov, r_cov, atol=1e-12)

@@ -37,15 +37,13 @@ def test_bad_parameters_are_one_line_errors(ros):
     assert "map.yaml" in bad.log() and "Traceback" not in bad.log()
     typo = ros.run("haql_localization", "mcl", "--ros-args", "-p", "max_particle:=100")
     assert typo.wait(60.0) == 2 and "max_particle" in typo.log()
-    invalid = ros.run("haql_localization", "mcl", "--ros-args", "-p", "min_particles:=500", "-p",
-                      "max_particles:=100")
+    invalid = ros.run("haql_localization", "mcl", "--ros-args", "-p", "min_particles:=500", "-p", "max_particles:=100")
     assert invalid.wait(60.0) == 2 and "min_particles" in invalid.log() and "Traceback" not in invalid.log()
 
 
 def test_poses_follow_ground_truth_with_the_sensor_stamps(ros):
     ros.run("haql_sim", "simulator", "--ros-args", "-p", "seed:=4")
-    mcl = ros.run("haql_localization", "mcl", "--ros-args", "-p", "seed:=2",
-                  "-p", "particle_cloud_every:=1")
+    mcl = ros.run("haql_localization", "mcl", "--ros-args", "-p", "seed:=2", "-p", "particle_cloud_every:=1")
     poses = ros.collect(PoseWithCovarianceStamped, "mcl_pose", RELIABLE)
     clouds = ros.collect(PoseArray, "particle_cloud", SENSOR)
     truth = ros.collect(Odometry, "ground_truth", RELIABLE)
@@ -58,13 +56,18 @@ def test_poses_follow_ground_truth_with_the_sensor_stamps(ros):
     ros.wait_for_publisher_match(truth.subscription)
 
     def pose_for(stamp):
-        ros.wait_until(lambda: any(_ns(m.header.stamp) == stamp for m in poses), f"mcl_pose stamped {stamp}",
-                       timeout=150.0, watch=[mcl])
+        ros.wait_until(
+            lambda: any(_ns(m.header.stamp) == stamp for m in poses),
+            f"mcl_pose stamped {stamp}",
+            timeout=150.0,
+            watch=[mcl],
+        )
         ros.wait_until(lambda: any(_ns(m.header.stamp) == stamp for m in truth), f"ground_truth {stamp}")
         p = next(m for m in poses if _ns(m.header.stamp) == stamp)
         t = next(m for m in truth if _ns(m.header.stamp) == stamp)
-        pos = math.hypot(p.pose.pose.position.x - t.pose.pose.position.x,
-                         p.pose.pose.position.y - t.pose.pose.position.y)
+        pos = math.hypot(
+            p.pose.pose.position.x - t.pose.pose.position.x, p.pose.pose.position.y - t.pose.pose.position.y
+        )
         ang = abs(math.remainder(_yaw(p.pose.pose.orientation) - _yaw(t.pose.pose.orientation), 2 * math.pi))
         return p, pos, ang
 
@@ -78,8 +81,12 @@ def test_poses_follow_ground_truth_with_the_sensor_stamps(ros):
     for _ in range(20):
         stamp = _ns(res.stamp)
         try:
-            ros.wait_until(lambda s=stamp: any(_ns(m.header.stamp) == s for m in poses), "first mcl_pose",
-                           timeout=10.0, watch=[mcl])
+            ros.wait_until(
+                lambda s=stamp: any(_ns(m.header.stamp) == s for m in poses),
+                "first mcl_pose",
+                timeout=10.0,
+                watch=[mcl],
+            )
             break
         except HarnessError as exc:
             if "timed out" not in str(exc):
@@ -138,8 +145,7 @@ def test_poses_follow_ground_truth_with_the_sensor_stamps(ros):
     ros.wait_for_subscription_match(pub_odom)
     stamp = res.stamp
     stamp.nanosec += 1
-    broken = SonarArray(ranges=[1.0, 2.0], beam_angles=[0.0, 0.1, 0.2], cone_width=0.26, min_range=0.1,
-                        max_range=5.0)
+    broken = SonarArray(ranges=[1.0, 2.0], beam_angles=[0.0, 0.1, 0.2], cone_width=0.26, min_range=0.1, max_range=5.0)
     broken.header.stamp = stamp
     odom = Odometry()
     odom.header.stamp = stamp

@@ -20,17 +20,20 @@ def _map(directory, size_px: int, name: str, extra: str = ""):
 
 
 def test_mcl_refuses_bad_parameters_and_maps_in_one_line(ros, tmp_path):
-    good = _map(tmp_path, 50, "good")                 # 2.5 m box
-    tiny = _map(tmp_path, 8, "tiny")                  # 0.4 m box: the robot fits nowhere
+    good = _map(tmp_path, 50, "good")  # 2.5 m box
+    tiny = _map(tmp_path, 8, "tiny")  # 0.4 m box: the robot fits nowhere
     weird = _map(tmp_path, 50, "weird", "mode: weird\n")
     m = f"map_yaml:={good}"
-    assert_refused([
-        (["mcl", "--ros-args", "-p", m, "-p", "foo:=1"], "foo"),
-        (["mcl", "--ros-args", "-p", m, "-p", "sigma_hit:=nan"], "sigma_hit"),
-        (["mcl", "--ros-args", "-p", m, "-p", "z_hit:=5.0"], "z_hit"),
-        (["mcl", "--ros-args", "-p", m, "-p", "particle_cloud_every:=-1"], "particle_cloud_every"),
-        (["mcl", "--ros-args", "-p", m, "-p", "initial_pose:=[50.0, 1.0, 0.0]"], "initial_pose"),
-        (["mcl", "--ros-args", "-p", f"map_yaml:={tiny}"], "fits nowhere"),
-        (["mcl", "--ros-args", "-p", f"map_yaml:={weird}"], "mode"),
-        (["mcl", "--ros-args", "-p", "seed"], "--ros-args"),
-    ], env=ros.env)
+    assert_refused(
+        [
+            (["mcl", "--ros-args", "-p", m, "-p", "foo:=1"], "foo"),
+            (["mcl", "--ros-args", "-p", m, "-p", "sigma_hit:=nan"], "sigma_hit"),
+            (["mcl", "--ros-args", "-p", m, "-p", "z_hit:=5.0"], "z_hit"),
+            (["mcl", "--ros-args", "-p", m, "-p", "particle_cloud_every:=-1"], "particle_cloud_every"),
+            (["mcl", "--ros-args", "-p", m, "-p", "initial_pose:=[50.0, 1.0, 0.0]"], "initial_pose"),
+            (["mcl", "--ros-args", "-p", f"map_yaml:={tiny}"], "fits nowhere"),
+            (["mcl", "--ros-args", "-p", f"map_yaml:={weird}"], "mode"),
+            (["mcl", "--ros-args", "-p", "seed"], "--ros-args"),
+        ],
+        env=ros.env,
+    )

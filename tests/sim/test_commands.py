@@ -8,8 +8,9 @@ import sys
 
 
 def _run(args, stdin=""):
-    return subprocess.run([sys.executable, "-m", *args], input=stdin, capture_output=True, text=True, timeout=120,
-                          check=False)
+    return subprocess.run(
+        [sys.executable, "-m", *args], input=stdin, capture_output=True, text=True, timeout=120, check=False
+    )
 
 
 def test_bench_prints_one_json_line_per_configuration():
@@ -17,7 +18,10 @@ def test_bench_prints_one_json_line_per_configuration():
     assert out.returncode == 0, out.stderr
     rows = [json.loads(line) for line in out.stdout.splitlines()]
     assert [(r["backend"], r["query_engine"]) for r in rows] == [
-        ("kinematic", "boxes"), ("kinematic", "pybullet"), ("dynamic", "boxes")]
+        ("kinematic", "boxes"),
+        ("kinematic", "pybullet"),
+        ("dynamic", "boxes"),
+    ]
     assert all(r["actions_per_s"] > 0 and r["real_time_factor"] > 0 for r in rows)
     bad = _run(["haql_sim.bench", "--actions", "0"])
     assert bad.returncode == 2 and "error" in bad.stderr and "Traceback" not in bad.stderr

@@ -165,8 +165,11 @@ def test_random_reset_never_in_collision():
             p = s.reset().true_pose
             assert s.map.is_free(p.x, p.y)
             w.place(p.x, p.y, p.theta)
-            gaps = [q[8] for wall in w.wall_ids
-                    for q in pb.getClosestPoints(w.robot_id, wall, 0.2, physicsClientId=w.client)]
+            gaps = [
+                q[8]
+                for wall in w.wall_ids
+                for q in pb.getClosestPoints(w.robot_id, wall, 0.2, physicsClientId=w.client)
+            ]
             assert not gaps or min(gaps) >= s.config.reset_clearance - 1e-6, (seed, p)
             assert w.clearance_at(p.x, p.y) >= need
 
@@ -209,8 +212,13 @@ def test_backends_agree_in_free_space():
     with Simulator(SimConfig(backend="dynamic")) as dyn, Simulator(SimConfig(**EXACT)) as kin:
         for sim_ in (dyn, kin):
             sim_.reset(OPEN)
-        for act in (MacroAction.AHEAD, MacroAction.TURN_LEFT, MacroAction.AHEAD, MacroAction.TURN_RIGHT,
-                    MacroAction.BACK):
+        for act in (
+            MacroAction.AHEAD,
+            MacroAction.TURN_LEFT,
+            MacroAction.AHEAD,
+            MacroAction.TURN_RIGHT,
+            MacroAction.BACK,
+        ):
             d, k = dyn.execute(act), kin.execute(act)
             assert not d.bumped and not k.bumped
             assert math.hypot(d.true_pose.x - k.true_pose.x, d.true_pose.y - k.true_pose.y) < 0.03

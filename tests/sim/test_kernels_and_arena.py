@@ -155,8 +155,15 @@ def test_arena_goal_is_reachable_with_clearance_and_layout_is_asymmetric():
     assert not m.is_free(0.5 + 9.0 * t, 0.5 + 9.0 * t).all()
     # no rotation or mirror symmetry of the square room survives the interior walls
     occ = m.occupied
-    for sym in (np.rot90(occ, 1), np.rot90(occ, 2), np.rot90(occ, 3), occ[::-1], occ[:, ::-1], occ.T,
-                np.rot90(occ.T, 2)):
+    for sym in (
+        np.rot90(occ, 1),
+        np.rot90(occ, 2),
+        np.rot90(occ, 3),
+        occ[::-1],
+        occ[:, ::-1],
+        occ.T,
+        np.rot90(occ.T, 2),
+    ):
         assert (sym != occ).sum() > 500
 
 
@@ -220,7 +227,24 @@ def test_noise_free_action_codes_agree_with_macro_action(world):
     cox, coy = world.map.origin
     x0, y0, t0 = 5.0, 5.0, 0.3
     for a in MacroAction:
-        x, y, t = kernels.noise_free_action(x0, y0, t0, int(a), 0.5, 0.35, 0.05, 0.1, 1e-3, hl, hw, False,
-                                            world.clearance, cox, coy, world.map.resolution, world.boxes)
+        x, y, t = kernels.noise_free_action(
+            x0,
+            y0,
+            t0,
+            int(a),
+            0.5,
+            0.35,
+            0.05,
+            0.1,
+            1e-3,
+            hl,
+            hw,
+            False,
+            world.clearance,
+            cox,
+            coy,
+            world.map.resolution,
+            world.boxes,
+        )
         assert (x - x0) * math.cos(t0) + (y - y0) * math.sin(t0) == pytest.approx(0.5 * a.translation)
         assert t - t0 == pytest.approx(0.35 * a.rotation)

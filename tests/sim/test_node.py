@@ -43,8 +43,17 @@ def test_unknown_parameter_is_rejected(ros):
 
 
 def test_services_and_topics(ros):
-    proc = ros.run("haql_sim", "simulator", "--ros-args", "-p", "seed:=3", "-p", "actuation_distance_std:=0.0",
-                   "-p", "actuation_heading_std:=0.0")
+    proc = ros.run(
+        "haql_sim",
+        "simulator",
+        "--ros-args",
+        "-p",
+        "seed:=3",
+        "-p",
+        "actuation_distance_std:=0.0",
+        "-p",
+        "actuation_heading_std:=0.0",
+    )
     got = {
         "sonar": ros.collect(SonarArray, "sonar", RELIABLE),
         "odom": ros.collect(Odometry, "odom", RELIABLE),
@@ -64,8 +73,11 @@ def test_services_and_topics(ros):
         return call_service(reset_client, request, ros.executor, 20.0)
 
     def wait_stamp(stamp, topics=("sonar", "odom", "ground_truth")):
-        ros.wait_until(lambda: all(any(_stamp_ns(m.header.stamp) == stamp for m in got[k]) for k in topics),
-                       f"messages stamped {stamp}", timeout=10.0)
+        ros.wait_until(
+            lambda: all(any(_stamp_ns(m.header.stamp) == stamp for m in got[k]) for k in topics),
+            f"messages stamped {stamp}",
+            timeout=10.0,
+        )
         return {k: next(m for m in got[k] if _stamp_ns(m.header.stamp) == stamp) for k in topics}
 
     req = ResetRobot.Request(random_pose=False)
@@ -79,8 +91,11 @@ def test_services_and_topics(ros):
     assert res.success and not res.bumped and res.step == 1
     stamp = _stamp_ns(res.stamp)
     msgs = wait_stamp(stamp)
-    ros.wait_until(lambda: any(_stamp_ns(m.clock) == stamp for m in got["clock"]) and len(got["map"]) > 0,
-                   "clock and map", timeout=10.0)
+    ros.wait_until(
+        lambda: any(_stamp_ns(m.clock) == stamp for m in got["clock"]) and len(got["map"]) > 0,
+        "clock and map",
+        timeout=10.0,
+    )
     truth = msgs["ground_truth"]
     assert truth.header.frame_id == "map" and truth.child_frame_id == "base_link"
     assert truth.pose.pose.position.x == pytest.approx(5.5, abs=1e-6)
@@ -89,6 +104,7 @@ def test_services_and_topics(ros):
     assert len(sonar.ranges) == 8 and sonar.max_range == pytest.approx(5.0)
     assert sonar.beam_angles[0] == pytest.approx(math.pi / 2, abs=1e-6)
     from haql_sim.robot import SONAR_MOUNTS
+
     assert list(sonar.mount_x) == pytest.approx(SONAR_MOUNTS[:, 0], abs=1e-6)
     assert list(sonar.mount_y) == pytest.approx(SONAR_MOUNTS[:, 1], abs=1e-6)
     odom = msgs["odom"]
@@ -107,7 +123,7 @@ def test_services_and_topics(ros):
     nxt = act(ExecuteAction.Request.AHEAD)
     assert nxt.step == 2 and _stamp_ns(nxt.stamp) > stamp
     x2 = wait_stamp(_stamp_ns(nxt.stamp), ("ground_truth",))["ground_truth"].pose.pose.position.x
-    assert x2 > 5.6 and (nxt.bumped or x2 == pytest.approx(6.0, abs=1e-6))   # on from x = 5.5
+    assert x2 > 5.6 and (nxt.bumped or x2 == pytest.approx(6.0, abs=1e-6))  # on from x = 5.5
 
     bad = act(9)
     assert not bad.success and "unknown action" in bad.message

@@ -23,8 +23,10 @@ def _map(tmp_path, name: str, free_boxes, size) -> str:
         img[np.ix_((yc > y0) & (yc < y1), (xc > x0) & (xc < x1))] = 254
     Image.fromarray(img[::-1]).save(tmp_path / f"{name}.pgm")  # image row 0 is the top (largest y)
     y = tmp_path / f"{name}.yaml"
-    y.write_text(f"image: {name}.pgm\nresolution: 0.05\norigin: [0.0, 0.0, 0.0]\nnegate: 0\n"
-                 "occupied_thresh: 0.65\nfree_thresh: 0.196\n")
+    y.write_text(
+        f"image: {name}.pgm\nresolution: 0.05\norigin: [0.0, 0.0, 0.0]\nnegate: 0\n"
+        "occupied_thresh: 0.65\nfree_thresh: 0.196\n"
+    )
     return str(y)
 
 
@@ -50,11 +52,11 @@ def test_straight_corridor_takes_n_moves(tmp_path):
     yaml = _map(tmp_path, "corridor", [(0.1, 0.1, 4.9, 1.1)], (5.0, 1.2))
     goal = (3.9, 4.4, 0.1, 1.1)
     opt = OptimalActions(SimConfig(map_yaml=yaml), goal=goal, cache_dir=False)
-    r = opt.evaluate(0.7, 0.6, 0.0)           # 0.7 + 7 x 0.5 = 4.2 is the first x inside [3.9, 4.4]
+    r = opt.evaluate(0.7, 0.6, 0.0)  # 0.7 + 7 x 0.5 = 4.2 is the first x inside [3.9, 4.4]
     assert r.optimal_steps == 7 and r.executed_steps == 7
-    assert 7 < r.epsilon_greedy_steps < 10    # ε-greedy costs a little more than the optimum
+    assert 7 < r.epsilon_greedy_steps < 10  # ε-greedy costs a little more than the optimum
     assert r.path.shape == (8, 3) and r.path[-1, 0] == pytest.approx(4.2)
-    back = opt.evaluate(0.7, 0.6, math.pi)    # facing away: BACK is as good as AHEAD (7 moves)
+    back = opt.evaluate(0.7, 0.6, math.pi)  # facing away: BACK is as good as AHEAD (7 moves)
     assert back.optimal_steps == 7
     assert _brute_force(lambda p, a: opt._step(*p, a), (0.7, 0.6, 0.0), goal, 6) == math.inf
     opt.close()
@@ -82,7 +84,7 @@ def test_l_shaped_corridor_takes_the_moves_plus_the_turns(tmp_path, rule):
     n = int(r.executed_steps)
     step = lambda p, a: opt._step(*p, a)  # noqa: E731
     assert _brute_force(step, (0.6, 0.85, 0.0), goal, n - 1) == math.inf
-    assert abs(r.optimal_steps - n) <= 1                     # the lattice value, within one action
+    assert abs(r.optimal_steps - n) <= 1  # the lattice value, within one action
     if rule == "turnable":
         # by hand: 4 left turns (1.4 rad) to head north, 7 moves of 0.5 m round the corner (2.2 m up, 1.9 across)
         assert n == r.optimal_steps == 11 and turns.sum() == 4 and (~turns).sum() == 7
@@ -96,10 +98,10 @@ def test_default_arena_optimum_is_consistent_and_cached(tmp_path):
     cfg = SimConfig(seed=4)
     opt = OptimalActions(cfg, cache_dir=tmp_path)
     assert len(list(tmp_path.glob("optimum_*.npz"))) == 1
-    again = OptimalActions(cfg, cache_dir=tmp_path)          # loads the cache
+    again = OptimalActions(cfg, cache_dir=tmp_path)  # loads the cache
     np.testing.assert_array_equal(opt.values, again.values)
     other = OptimalActions(SimConfig(translation_stop="turnable"), cache_dir=tmp_path)
-    assert len(list(tmp_path.glob("optimum_*.npz"))) == 2   # other kinematics, other cache entry
+    assert len(list(tmp_path.glob("optimum_*.npz"))) == 2  # other kinematics, other cache entry
     with Simulator(cfg) as sim:
         rows = []
         for _ in range(12):
@@ -108,7 +110,7 @@ def test_default_arena_optimum_is_consistent_and_cached(tmp_path):
     v = np.array([r.optimal_steps for r in rows])
     e = np.array([r.executed_steps for r in rows])
     t = np.array([r.epsilon_greedy_steps for r in rows])
-    assert np.all(np.isfinite(v)) and np.all(np.abs(e - v) <= 3)   # the lattice against exact searches
+    assert np.all(np.isfinite(v)) and np.all(np.abs(e - v) <= 3)  # the lattice against exact searches
     assert np.all(t > v) and 10 < v.mean() < 30
     for o in (opt, again, other):
         o.close()

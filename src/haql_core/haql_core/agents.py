@@ -23,8 +23,9 @@ __all__ = ["ALGORITHMS", "StepwiseGridRunner", "TabularAgent", "Transition", "q_
 ALGORITHMS = ("q", "haql", "sarsa", "hasarsa")
 
 
-def q_learning_update(q: np.ndarray, s: int, a: int, r: float, s2: int, terminal: bool, alpha: float,
-                      gamma: float) -> float:
+def q_learning_update(
+    q: np.ndarray, s: int, a: int, r: float, s2: int, terminal: bool, alpha: float, gamma: float
+) -> float:
     """Q-learning, Eq. (4) (the update of Table II), in place: ``Q(s,a) += α[r + γ max_a' Q(s',a') - Q(s,a)]``.
 
     ``terminal`` drops the bootstrap term. Returns the temporal-difference error. Same floating-point
@@ -65,11 +66,7 @@ class TabularAgent:
             raise ValueError(f"algo must be one of {ALGORITHMS}, got {algo!r}")
         self.algo = algo
         self.params = params
-        self.rng = (
-            rng
-            if isinstance(rng, XorShift64Star)
-            else XorShift64Star(rng_state_from_seed(rng))
-        )
+        self.rng = rng if isinstance(rng, XorShift64Star) else XorShift64Star(rng_state_from_seed(rng))
         self.Q = np.zeros((n_states, 4), dtype=np.float64)
         self.H = np.zeros((n_states, 4), dtype=np.float64)
         self.policy = np.full(n_states, -1, dtype=np.int8)
@@ -105,11 +102,7 @@ class TabularAgent:
         if self.rng.explore(p.epsilon):
             return self.rng.action()
         if use_h and not self._eq10:
-            vals = list(
-                hal_action_values(
-                    self.Q[s], self.H[s], self.xi, self.beta, self.combine
-                )
-            )
+            vals = list(hal_action_values(self.Q[s], self.H[s], self.xi, self.beta, self.combine))
         elif use_h:
             vals = [self.Q[s, a] + self.H[s, a] for a in range(4)]
         else:
@@ -120,9 +113,7 @@ class TabularAgent:
             return best[0]
         return best[self.rng.randint(len(best))]
 
-    def update(
-        self, s: int, a: int, r: float, s2: int, terminal: bool, a2: int | None = None
-    ) -> None:
+    def update(self, s: int, a: int, r: float, s2: int, terminal: bool, a2: int | None = None) -> None:
         """Q-learning, Eq. (4) (or SARSA, Eq. (5), with ``a2``); a terminal transition bootstraps nothing."""
         alpha, gamma = self.params.alpha, self.params.gamma
         if self.on_policy and not terminal:
@@ -161,11 +152,7 @@ class StepwiseGridRunner:
     ):
         self.world = world
         self.agent = agent
-        self.structure = (
-            structure
-            if structure is not None
-            else StructureRecord(world.rows, world.cols)
-        )
+        self.structure = structure if structure is not None else StructureRecord(world.rows, world.cols)
         self.s: int | None = None
         self.a: int | None = None
         self.steps = 0
@@ -198,9 +185,7 @@ class StepwiseGridRunner:
         else:
             ag.update(s, a, p.step_reward, s2, False)
         self.s = s2
-        truncated = (
-            p.max_steps_per_episode > 0 and self.steps >= p.max_steps_per_episode
-        )
+        truncated = p.max_steps_per_episode > 0 and self.steps >= p.max_steps_per_episode
         if truncated:
             self.s = None
         return Transition(s, a, p.step_reward, s2, False, truncated)

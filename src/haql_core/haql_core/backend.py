@@ -28,8 +28,16 @@ from collections.abc import Callable, Iterable, Iterator
 from dataclasses import dataclass
 from typing import Any
 
-__all__ = ["BACKENDS", "RayRun", "TaskFailure", "add_backend_arguments", "check_backend_arguments", "ray_imap",
-           "ray_session", "report_failures"]
+__all__ = [
+    "BACKENDS",
+    "RayRun",
+    "TaskFailure",
+    "add_backend_arguments",
+    "check_backend_arguments",
+    "ray_imap",
+    "ray_session",
+    "report_failures",
+]
 
 BACKENDS = ("local", "ray")
 
@@ -37,12 +45,20 @@ BACKENDS = ("local", "ray")
 def add_backend_arguments(parser: argparse.ArgumentParser) -> None:
     """Add ``--backend`` and ``--ray-address`` to a command's parser (an argument group of their own)."""
     g = parser.add_argument_group("execution backend (issue 16; README: 'Running on a Ray cluster')")
-    g.add_argument("--backend", choices=BACKENDS, default="local",
-                   help="local: a process pool on this machine (default, Ray not needed); ray: one Ray task per "
-                   "session (same seeds, identical results)")
-    g.add_argument("--ray-address", default=None, metavar="ADDRESS|auto",
-                   help="with --backend ray: a running cluster ('auto' or HOST:PORT of 'ray start --head'); "
-                   "default: start a local Ray instance with --workers CPUs")
+    g.add_argument(
+        "--backend",
+        choices=BACKENDS,
+        default="local",
+        help="local: a process pool on this machine (default, Ray not needed); ray: one Ray task per "
+        "session (same seeds, identical results)",
+    )
+    g.add_argument(
+        "--ray-address",
+        default=None,
+        metavar="ADDRESS|auto",
+        help="with --backend ray: a running cluster ('auto' or HOST:PORT of 'ray start --head'); "
+        "default: start a local Ray instance with --workers CPUs",
+    )
 
 
 def check_backend_arguments(args: argparse.Namespace) -> str | None:
@@ -100,11 +116,15 @@ class ray_session:  # noqa: N801 - used as a context manager like open()
         try:
             import ray
         except ImportError:
-            raise RuntimeError("--backend ray: Ray is not installed (run ./haql setup; requirements.txt pins it)") \
-                from None
+            raise RuntimeError(
+                "--backend ray: Ray is not installed (run ./haql setup; requirements.txt pins it)"
+            ) from None
         if not ray.is_initialized():
-            kwargs: dict[str, Any] = {"include_dashboard": False, "logging_level": "WARNING",
-                                      "log_to_driver": bool(os.environ.get("HAQL_RAY_LOGS"))}
+            kwargs: dict[str, Any] = {
+                "include_dashboard": False,
+                "logging_level": "WARNING",
+                "log_to_driver": bool(os.environ.get("HAQL_RAY_LOGS")),
+            }
             if self.address:
                 kwargs["address"] = self.address
             else:
@@ -119,9 +139,13 @@ class ray_session:  # noqa: N801 - used as a context manager like open()
         else:
             address = "already initialised"
         res = ray.cluster_resources()
-        self.info = RayRun(address=str(address), started_here=self._owned and not self.address,
-                           cpus=float(res.get("CPU", 0)), nodes=len([n for n in ray.nodes() if n.get("Alive")]),
-                           startup_seconds=time.perf_counter() - t0)
+        self.info = RayRun(
+            address=str(address),
+            started_here=self._owned and not self.address,
+            cpus=float(res.get("CPU", 0)),
+            nodes=len([n for n in ray.nodes() if n.get("Alive")]),
+            startup_seconds=time.perf_counter() - t0,
+        )
         return self.info
 
     def __exit__(self, *exc) -> None:
@@ -131,8 +155,9 @@ class ray_session:  # noqa: N801 - used as a context manager like open()
             ray.shutdown()
 
 
-def ray_imap(fn: Callable[[Any], Any], tasks: Iterable[Any], *, name: Callable[[Any], str] = str,
-             max_retries: int = 1) -> Iterator[tuple[Any, Any]]:
+def ray_imap(
+    fn: Callable[[Any], Any], tasks: Iterable[Any], *, name: Callable[[Any], str] = str, max_retries: int = 1
+) -> Iterator[tuple[Any, Any]]:
     """Run ``fn(task)`` for every task as Ray tasks (1 CPU each); yield ``(task, result)`` as each finishes.
 
     ``result`` is a :class:`TaskFailure` when the task raised or its worker died (after ``max_retries``

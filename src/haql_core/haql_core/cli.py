@@ -64,8 +64,10 @@ def load_world(path, kind: str = "auto", force: bool = True) -> GridWorld:
     if kind == "maze":
         cells //= 2
     if cells > MAX_MAP_CELLS and not force:
-        raise UserError(f"{path}: map of about {cells:,} cells is larger than the limit of {MAX_MAP_CELLS:,} "
-                        "(it would need gigabytes of memory); pass --force to run it anyway")
+        raise UserError(
+            f"{path}: map of about {cells:,} cells is larger than the limit of {MAX_MAP_CELLS:,} "
+            "(it would need gigabytes of memory); pass --force to run it anyway"
+        )
     return GridWorld.load_maze(p) if kind == "maze" else GridWorld.load(p)
 
 
@@ -75,9 +77,7 @@ def _int_min(lo):
         try:
             v = int(text)
         except ValueError:
-            raise argparse.ArgumentTypeError(
-                f"expected an integer, got {text!r}"
-            ) from None
+            raise argparse.ArgumentTypeError(f"expected an integer, got {text!r}") from None
         if v < lo:
             raise argparse.ArgumentTypeError(f"must be >= {lo}, got {v}")
         return v
@@ -90,19 +90,13 @@ def _float_in(lo=None, hi=None, lo_open=False, hi_open=False):
         try:
             v = float(text)
         except ValueError:
-            raise argparse.ArgumentTypeError(
-                f"expected a number, got {text!r}"
-            ) from None
+            raise argparse.ArgumentTypeError(f"expected a number, got {text!r}") from None
         if not np.isfinite(v):
             raise argparse.ArgumentTypeError(f"must be finite, got {text}")
         if lo is not None and (v < lo or (lo_open and v == lo)):
-            raise argparse.ArgumentTypeError(
-                f"must be {'>' if lo_open else '>='} {lo}, got {v}"
-            )
+            raise argparse.ArgumentTypeError(f"must be {'>' if lo_open else '>='} {lo}, got {v}")
         if hi is not None and (v > hi or (hi_open and v == hi)):
-            raise argparse.ArgumentTypeError(
-                f"must be {'<' if hi_open else '<='} {hi}, got {v}"
-            )
+            raise argparse.ArgumentTypeError(f"must be {'<' if hi_open else '<='} {hi}, got {v}")
         return v
 
     return conv
@@ -128,9 +122,7 @@ def _add_learner_args(p):
         default=d.epsilon,
         help="exploration rate ε in [0, 1]",
     )
-    p.add_argument(
-        "--eta", type=_float_in(0), default=d.eta, help="η of Eq. (11) (1 = Eq. (12))"
-    )
+    p.add_argument("--eta", type=_float_in(0), default=d.eta, help="η of Eq. (11) (1 = Eq. (12))")
     p.add_argument(
         "--goal-reward",
         type=_float_in(),
@@ -178,9 +170,7 @@ def build_parser() -> argparse.ArgumentParser:
     )
     sub = parser.add_subparsers(dest="command", required=True, parser_class=_Parser)
 
-    p = sub.add_parser(
-        "learn", help="run learning sessions on a map and print steps per episode"
-    )
+    p = sub.add_parser("learn", help="run learning sessions on a map and print steps per episode")
     p.add_argument(
         "--map",
         required=True,
@@ -194,7 +184,11 @@ def build_parser() -> argparse.ArgumentParser:
         help="map format",
     )
     p.add_argument(
-        "--algorithm", "--algo", dest="algo", choices=("q", "haql", "sarsa", "hasarsa"), default="haql",
+        "--algorithm",
+        "--algo",
+        dest="algo",
+        choices=("q", "haql", "sarsa", "hasarsa"),
+        default="haql",
         help="learner (--algo is the older spelling)",
     )
     p.add_argument(
@@ -203,9 +197,7 @@ def build_parser() -> argparse.ArgumentParser:
         default=30,
         help="independent sessions (default 30)",
     )
-    p.add_argument(
-        "--episodes", type=_int_min(0), default=100, help="episodes per session"
-    )
+    p.add_argument("--episodes", type=_int_min(0), default=100, help="episodes per session")
     p.add_argument(
         "--acceleration-episode",
         "--accel-episode",
@@ -223,20 +215,18 @@ def build_parser() -> argparse.ArgumentParser:
     _add_learner_args(p)
     p.add_argument("--json", action="store_true", help="print one JSON object")
     p.add_argument(
-        "--progress", action=argparse.BooleanOptionalAction, default=None,
+        "--progress",
+        action=argparse.BooleanOptionalAction,
+        default=None,
         help="progress bar on stderr (default: only when stderr is a terminal)",
     )
     p.add_argument("--force", action="store_true", help=f"run maps larger than {MAX_MAP_CELLS:,} cells")
     p.set_defaults(func=cmd_learn)
 
     p = sub.add_parser("bench", help="env-steps/s of the compiled kernels on one core")
-    p.add_argument(
-        "--map", default=None, help="map (default: the packaged 55x55 room with walls)"
-    )
+    p.add_argument("--map", default=None, help="map (default: the packaged 55x55 room with walls)")
     p.add_argument("--map-kind", choices=("auto", "thick", "maze"), default="auto")
-    p.add_argument(
-        "--seconds", type=_float_in(0.05), default=1.0, help="measuring time per kernel"
-    )
+    p.add_argument("--seconds", type=_float_in(0.05), default=1.0, help="measuring time per kernel")
     p.add_argument("--seed", type=_int_min(0), default=0)
     p.add_argument("--json", action="store_true")
     p.add_argument("--force", action="store_true", help=f"run maps larger than {MAX_MAP_CELLS:,} cells")
@@ -244,9 +234,7 @@ def build_parser() -> argparse.ArgumentParser:
 
     p = sub.add_parser("fig61", help="figures and numbers of Sec. 6.1 (Figs. 4-9)")
     p.add_argument("--out", required=True, help="output directory")
-    p.add_argument(
-        "--map", default=None, help="map (default: the packaged 25x25 room with walls)"
-    )
+    p.add_argument("--map", default=None, help="map (default: the packaged 25x25 room with walls)")
     p.add_argument("--map-kind", choices=("auto", "thick", "maze"), default="auto")
     p.add_argument(
         "--structure-episodes",
@@ -293,9 +281,7 @@ def cmd_learn(args) -> int:
         "algo": args.algo,
         "sessions": args.sessions,
         "episodes": args.episodes,
-        "accel_episode": args.accel_episode
-        if args.algo in ("haql", "hasarsa")
-        else None,
+        "accel_episode": args.accel_episode if args.algo in ("haql", "hasarsa") else None,
         "seed": args.seed,
         "params": params.to_dict(),
         "mean_steps": [float(x) for x in res.mean_steps],
@@ -315,9 +301,7 @@ def cmd_learn(args) -> int:
         )
         for e in sorted({0, 1, 8, 9, 10, 19, 49, 99, args.episodes - 1}):
             if 0 <= e < args.episodes:
-                print(
-                    f"  episode {e + 1:6d}: {ms[e]:12.1f} +- {res.std_steps[e]:10.1f} steps"
-                )
+                print(f"  episode {e + 1:6d}: {ms[e]:12.1f} +- {res.std_steps[e]:10.1f} steps")
         print(f"  shortest path (mean over starts): {world.mean_shortest_path():.2f}")
     if res.truncated_episodes:
         print(
@@ -331,9 +315,7 @@ def cmd_bench(args) -> int:
     """``haql-grid bench``."""
     from .bench import run_benchmark
 
-    world = load_world(
-        args.map if args.map else packaged_map("room55.txt"), args.map_kind, force=args.force
-    )
+    world = load_world(args.map if args.map else packaged_map("room55.txt"), args.map_kind, force=args.force)
     res = run_benchmark(world, seconds=args.seconds, seed=args.seed)
     res["map"] = str(args.map if args.map else "room55.txt (packaged)")
     if args.json:
@@ -354,9 +336,7 @@ def cmd_fig61(args) -> int:
     """``haql-grid fig61``."""
     from .fig61 import run_fig61
 
-    world = load_world(
-        args.map if args.map else packaged_map("room25.txt"), args.map_kind, force=args.force
-    )
+    world = load_world(args.map if args.map else packaged_map("room25.txt"), args.map_kind, force=args.force)
     summary = run_fig61(
         world,
         Path(args.out),

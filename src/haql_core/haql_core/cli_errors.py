@@ -64,8 +64,11 @@ def cli_main(prog: str) -> Callable[[Callable[..., int]], Callable[..., int]]:
                 raise
             except Exception as exc:  # noqa: BLE001 - the last line of defence: one line, no traceback
                 text = str(exc).splitlines()[0] if str(exc) else ""
-                print(f"{prog}: error: {type(exc).__name__}: {text} (HAQL_TRACEBACK=1 shows the traceback)",
-                      file=sys.stderr, flush=True)
+                print(
+                    f"{prog}: error: {type(exc).__name__}: {text} (HAQL_TRACEBACK=1 shows the traceback)",
+                    file=sys.stderr,
+                    flush=True,
+                )
                 if os.environ.get("HAQL_TRACEBACK"):
                     traceback.print_exc()
                 return 1

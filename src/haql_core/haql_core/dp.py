@@ -56,9 +56,7 @@ def action_values(
     return _rewards(world, goal_reward, step_reward) + gamma * V[world.next_state]
 
 
-def _result(
-    world, V, gamma, goal_reward, step_reward, iterations, t0, tol
-) -> OptimalPolicy:
+def _result(world, V, gamma, goal_reward, step_reward, iterations, t0, tol) -> OptimalPolicy:
     q = action_values(world, V, gamma, goal_reward, step_reward)
     active = world.is_free & ~world.is_goal
     best = (q >= q.max(axis=1, keepdims=True) - tol) & active[:, None]
@@ -109,9 +107,7 @@ def policy_iteration(
         if not improve.any():
             break
         pol[improve] = np.argmax(q[improve], axis=1)
-    return _result(
-        world, V, gamma, goal_reward, step_reward, it, t0, max(tol, 1e-9) * 10
-    )
+    return _result(world, V, gamma, goal_reward, step_reward, it, t0, max(tol, 1e-9) * 10)
 
 
 def value_iteration(

@@ -54,9 +54,7 @@ class GridWorldEnv(gym.Env):
         render_mode: str | None = None,
     ):
         if render_mode is not None and render_mode not in self.metadata["render_modes"]:
-            raise ValueError(
-                f"render_mode must be one of {self.metadata['render_modes']}, got {render_mode!r}"
-            )
+            raise ValueError(f"render_mode must be one of {self.metadata['render_modes']}, got {render_mode!r}")
         if world is None:
             world = GridWorld.load(packaged_map("room25.txt"))
         elif not isinstance(world, GridWorld):
@@ -114,9 +112,7 @@ class GridWorldEnv(gym.Env):
             s = int(options["state"])
             w = self.world
             if not (0 <= s < w.n_states) or not w.is_free[s] or w.is_goal[s]:
-                raise ValueError(
-                    f"options['state'] must be a free non-goal cell index in [0, {w.n_states}), got {s}"
-                )
+                raise ValueError(f"options['state'] must be a free non-goal cell index in [0, {w.n_states}), got {s}")
             self.s = s
         else:
             st = self.world.start_states
@@ -134,11 +130,7 @@ class GridWorldEnv(gym.Env):
         self._steps += 1
         terminated = bool(self.world.is_goal[s2])
         reward = self.goal_reward if terminated else self.step_reward
-        truncated = (
-            (not terminated)
-            and self.max_episode_steps > 0
-            and self._steps >= self.max_episode_steps
-        )
+        truncated = (not terminated) and self.max_episode_steps > 0 and self._steps >= self.max_episode_steps
         return s2, reward, terminated, truncated, {}
 
     def render(self):

@@ -56,9 +56,7 @@ def free_room_goal_sets(n: int) -> dict[int, list[tuple[int, int]]]:
     2: opposite corners; 4: the corners; 5: corners and centre; 25: a 5 x 5 lattice.
     """
     e = n - 1
-    lattice = [
-        int(np.clip(v, 0, e)) for v in np.linspace(n / 10, e - n / 10, 5).round()
-    ]
+    lattice = [int(np.clip(v, 0, e)) for v in np.linspace(n / 10, e - n / 10, 5).round()]
     return {
         2: [(0, e), (e, 0)],
         4: [(0, 0), (0, e), (e, 0), (e, e)],
@@ -147,15 +145,11 @@ def run_fig61(
         w = world.with_goals(goals_)
         for k, ax in enumerate(axes, start=1):
             draw_policy(ax, w, hp.up_to(k), title=f"iteration {k}")
-        fig.suptitle(
-            f"{label}: Heuristic Backpropagation, first {panels} of {hp.n_iterations} iterations"
-        )
+        fig.suptitle(f"{label}: Heuristic Backpropagation, first {panels} of {hp.n_iterations} iterations")
         fig.savefig(out / fname, dpi=110, bbox_inches="tight")
         plt.close(fig)
     fig, axes = plt.subplots(1, 2, figsize=(10, 5))
-    draw_policy(
-        axes[0], world, hp1.policy, title=f"(a) one goal, {hp1.n_iterations} iterations"
-    )
+    draw_policy(axes[0], world, hp1.policy, title=f"(a) one goal, {hp1.n_iterations} iterations")
     draw_policy(
         axes[1],
         world.with_goals(corners),
@@ -168,9 +162,7 @@ def run_fig61(
 
     # Fig. 9: multiple goals in a wall-free room of the same size (full knowledge).
     n = world.rows
-    room = GridWorld(
-        np.zeros((n, world.cols), bool), _one_goal(n, world.cols), name="wall-free room"
-    )
+    room = GridWorld(np.zeros((n, world.cols), bool), _one_goal(n, world.cols), name="wall-free room")
     fig9 = {}
     fig, axes = plt.subplots(1, 4, figsize=(16, 4.4))
     for ax, (k, cells) in zip(axes, free_room_goal_sets(min(n, world.cols)).items()):
@@ -213,9 +205,7 @@ def run_fig61(
         "backprop_4goals": {"goals": corners.tolist(), "iterations": hp4.n_iterations},
         "heuristic_vs_optimal": {
             "fraction_pi_H_optimal": float(agree.mean()) if agree.size else 0.0,
-            "fraction_action_sets_equal": float(all_opt.all(axis=1).mean())
-            if agree.size
-            else 0.0,
+            "fraction_action_sets_equal": float(all_opt.all(axis=1).mean()) if agree.size else 0.0,
         },
         "fig9_free_room": fig9,
         "versions": {"python": platform.python_version(), "numpy": np.__version__},

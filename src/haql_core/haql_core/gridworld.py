@@ -104,9 +104,7 @@ class GridWorld:
             dr, dc = ACTION_DELTAS[a]
             nr, nc = r + dr, c + dc
             inside = (nr >= 0) & (nr < rows) & (nc >= 0) & (nc < cols)
-            target = np.where(
-                inside, nr.clip(0, rows - 1) * cols + nc.clip(0, cols - 1), 0
-            )
+            target = np.where(inside, nr.clip(0, rows - 1) * cols + nc.clip(0, cols - 1), 0)
             ok = inside & free & ~blocked[:, a]
             ok &= free[target]
             out[:, a] = np.where(ok, target, np.arange(self.n_states))
@@ -165,9 +163,7 @@ class GridWorld:
     @property
     def n_unreachable(self) -> int:
         """Number of free non-goal cells from which no goal can be reached."""
-        return int(
-            np.count_nonzero(self.is_free & ~self.is_goal & (self.goal_distance < 0))
-        )
+        return int(np.count_nonzero(self.is_free & ~self.is_goal & (self.goal_distance < 0)))
 
     def mean_shortest_path(self) -> float:
         """Expected shortest-path length from a uniformly random start state (the optimum of Sec. 6.2)."""
@@ -195,9 +191,7 @@ class GridWorld:
         elif arr.ndim == 2 and arr.shape[1] == 2:  # (row, col) pairs
             mask[arr[:, 0], arr[:, 1]] = True
         else:
-            raise ValueError(
-                "cells must be a bool mask, state indices or (row, col) pairs"
-            )
+            raise ValueError("cells must be a bool mask, state indices or (row, col) pairs")
         return mask
 
     def with_goals(self, goals) -> GridWorld:
@@ -215,9 +209,7 @@ class GridWorld:
         wall = self._cells_to_mask(wall_mask)
         return GridWorld(wall, self.goal & ~wall, self.blocked, self.name)
 
-    def with_blocked_passage(
-        self, row: int, col: int, action: int, blocked: bool = True
-    ) -> GridWorld:
+    def with_blocked_passage(self, row: int, col: int, action: int, blocked: bool = True) -> GridWorld:
         """Copy with the thin wall between (row, col) and its neighbour in direction ``action`` set/removed.
 
         Both directions are changed, so thin walls stay symmetric.
@@ -225,12 +217,7 @@ class GridWorld:
         a = int(action)
         dr, dc = ACTION_DELTAS[a]
         nr, nc = row + dr, col + dc
-        if not (
-            0 <= row < self.rows
-            and 0 <= col < self.cols
-            and 0 <= nr < self.rows
-            and 0 <= nc < self.cols
-        ):
+        if not (0 <= row < self.rows and 0 <= col < self.cols and 0 <= nr < self.rows and 0 <= nc < self.cols):
             raise ValueError(f"no passage from ({row}, {col}) towards {Action(a).name}")
         b = self.blocked.copy()
         b[row, col, a] = blocked
@@ -271,9 +258,7 @@ class GridWorld:
         width = len(lines[0])
         for i, ln in enumerate(lines):
             if ln.strip() == "":
-                raise _err(
-                    name, first + i, "blank line inside the map (rows must be contiguous)"
-                )
+                raise _err(name, first + i, "blank line inside the map (rows must be contiguous)")
             if len(ln) != width:
                 raise _err(
                     name,
@@ -335,9 +320,7 @@ class GridWorld:
             )
         if width % 2 == 0 or width < 3:
             longest = max(range(height), key=lambda i: len(lines[i]))
-            raise _err(
-                name, first + longest, f"a maze needs an odd line width (2C+1), got {width}"
-            )
+            raise _err(name, first + longest, f"a maze needs an odd line width (2C+1), got {width}")
         chars = np.array([list(ln.ljust(width)) for ln in lines])
         R, C = height // 2, width // 2
         wall = np.zeros((R, C), dtype=bool)
@@ -349,14 +332,10 @@ class GridWorld:
                 where = f"unexpected character {ch!r} at column {j + 1}"
                 if i % 2 == 1 and j % 2 == 1:  # a cell
                     if ch not in " .G#":
-                        raise _err(
-                            name, first + i, where + " (a cell is ' ', '.', 'G' or '#')"
-                        )
+                        raise _err(name, first + i, where + " (a cell is ' ', '.', 'G' or '#')")
                     goal[i // 2, j // 2] = ch == "G"
                     wall[i // 2, j // 2] = ch == "#"
-                elif (
-                    i % 2 == 1
-                ):  # vertical border between (i//2, j//2 - 1) and (i//2, j//2)
+                elif i % 2 == 1:  # vertical border between (i//2, j//2 - 1) and (i//2, j//2)
                     if ch not in " |#":
                         raise _err(
                             name,
@@ -366,9 +345,7 @@ class GridWorld:
                     if ch != " " and 0 < j < width - 1:
                         r, c = i // 2, j // 2
                         blocked[r, c - 1, Action.E] = blocked[r, c, Action.W] = True
-                elif (
-                    j % 2 == 1
-                ):  # horizontal border between (i//2 - 1, j//2) and (i//2, j//2)
+                elif j % 2 == 1:  # horizontal border between (i//2 - 1, j//2) and (i//2, j//2)
                     if ch not in " -#":
                         raise _err(
                             name,
@@ -434,9 +411,7 @@ class GridWorld:
         ch[1::2, 0] = ch[1::2, -1] = "|"
         for r in range(self.rows):
             for c in range(self.cols):
-                ch[2 * r + 1, 2 * c + 1] = (
-                    "G" if self.goal[r, c] else ("#" if self.wall[r, c] else " ")
-                )
+                ch[2 * r + 1, 2 * c + 1] = "G" if self.goal[r, c] else ("#" if self.wall[r, c] else " ")
                 if c + 1 < self.cols and self.blocked[r, c, Action.E]:
                     ch[2 * r + 1, 2 * c + 2] = "|"
                 if r + 1 < self.rows and self.blocked[r, c, Action.S]:
@@ -467,9 +442,7 @@ def _read(path) -> str:
     except FileNotFoundError:
         raise _err(str(path), 0, "no such file") from None
     except (OSError, UnicodeDecodeError) as exc:
-        raise _err(
-            str(path), 0, f"cannot read map ({exc.__class__.__name__}: {exc})"
-        ) from None
+        raise _err(str(path), 0, f"cannot read map ({exc.__class__.__name__}: {exc})") from None
 
 
 def packaged_map(name: str) -> Path:

@@ -83,19 +83,11 @@ def heuristic_backpropagation(
         ns, kn = model.next_state, model.is_free
     else:
         ns = np.asarray(model)
-        kn = (
-            np.ones(ns.shape[0], dtype=bool)
-            if known is None
-            else np.asarray(known, dtype=bool)
-        )
+        kn = np.ones(ns.shape[0], dtype=bool) if known is None else np.asarray(known, dtype=bool)
     S = ns.shape[0]
     if ns.ndim != 2 or ns.shape[1] != 4:
         raise ValueError("known_next_state must have shape (S, 4)")
-    goal_idx = (
-        np.flatnonzero(goals.ravel())
-        if goals.dtype == bool
-        else goals.astype(np.int64).ravel()
-    )
+    goal_idx = np.flatnonzero(goals.ravel()) if goals.dtype == bool else goals.astype(np.int64).ravel()
     if goal_idx.size == 0:
         raise ValueError("heuristic backpropagation needs at least one goal state")
     if goal_idx.min() < 0 or goal_idx.max() >= S:
@@ -123,9 +115,7 @@ def heuristic_backpropagation(
     else:
         for s in np.flatnonzero(has):
             policy[s] = rng.choice(np.flatnonzero(actions[s]))
-    return HeuristicPolicy(
-        policy=policy, iteration=iteration, actions=actions, goal_states=goal_idx
-    )
+    return HeuristicPolicy(policy=policy, iteration=iteration, actions=actions, goal_states=goal_idx)
 
 
 @dataclass(frozen=True)
@@ -143,9 +133,13 @@ class WeightedHeuristicPolicy:
     iteration: np.ndarray
 
 
-def heuristic_backpropagation_weighted(next_state: np.ndarray, action_cost: np.ndarray, goal_states,
-                                       known: np.ndarray | None = None,
-                                       tie_key: np.ndarray | None = None) -> WeightedHeuristicPolicy:
+def heuristic_backpropagation_weighted(
+    next_state: np.ndarray,
+    action_cost: np.ndarray,
+    goal_states,
+    known: np.ndarray | None = None,
+    tie_key: np.ndarray | None = None,
+) -> WeightedHeuristicPolicy:
     """Heuristic Backpropagation with action costs (Bianchi et al. (2008), Sec. 4.2, as Dijkstra's algorithm).
 
     Sec. 4.2 calls Heuristic Backpropagation "an application of the basic Dynamic Programming algorithm ...
@@ -245,9 +239,7 @@ COMBINE: dict[str, Callable[[np.ndarray, np.ndarray], np.ndarray]] = {
 }
 
 
-def hal_action_values(
-    F, H, xi: float = 1.0, beta: float = 1.0, combine: str | Callable = "sum"
-) -> np.ndarray:
+def hal_action_values(F, H, xi: float = 1.0, beta: float = 1.0, combine: str | Callable = "sum") -> np.ndarray:
     """The quantity maximised by the HAL rule, ``F(s,a) ⋈ ξ H(s,a)^β`` (Bianchi et al. (2008), Eq. (8)).
 
     Args:

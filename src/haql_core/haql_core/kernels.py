@@ -94,12 +94,7 @@ def _choose(x, eps_threshold, v0, v1, v2, v3):
         x = _xs_step(x)
         return np.int64((x * _MULT) >> _S62), x
     m = max(max(v0, v1), max(v2, v3))
-    mask = (
-        np.int64(v0 == m)
-        | (np.int64(v1 == m) << 1)
-        | (np.int64(v2 == m) << 2)
-        | (np.int64(v3 == m) << 3)
-    )
+    mask = np.int64(v0 == m) | (np.int64(v1 == m) << 1) | (np.int64(v2 == m) << 2) | (np.int64(v3 == m) << 3)
     n = _TIE_COUNT[mask]
     if n == 1:
         return _TIE_KTH[mask, 0], x
@@ -247,9 +242,7 @@ def run_episodes_kernel(
                         Q[s2, 3] + H[s2, 3],
                     )
                 else:
-                    a2, x = _choose(
-                        x, eps_threshold, Q[s2, 0], Q[s2, 1], Q[s2, 2], Q[s2, 3]
-                    )
+                    a2, x = _choose(x, eps_threshold, Q[s2, 0], Q[s2, 1], Q[s2, 2], Q[s2, 3])
                 target = step_reward + gamma * Q[s2, a2]
                 Q[s, a] += alpha * (target - Q[s, a])
                 a = a2

@@ -22,8 +22,19 @@ import numbers
 from dataclasses import dataclass
 from typing import Any, Callable, Iterable, Mapping
 
-__all__ = ["Param", "ParamError", "add_config_arguments", "build_config", "check_fields", "check_values",
-           "config_field", "config_values", "describe", "params_from_dataclass", "parse_assignment"]
+__all__ = [
+    "Param",
+    "ParamError",
+    "add_config_arguments",
+    "build_config",
+    "check_fields",
+    "check_values",
+    "config_field",
+    "config_values",
+    "describe",
+    "params_from_dataclass",
+    "parse_assignment",
+]
 
 
 class ParamError(ValueError):
@@ -87,8 +98,7 @@ class Param:
 
     def _number(self, name: str, value: Any, kind: type):
         if isinstance(value, bool) or not isinstance(value, numbers.Real):
-            raise ParamError(f"parameter {name}: expected {'an integer' if kind is int else 'a number'}, "
-                             f"got {value!r}")
+            raise ParamError(f"parameter {name}: expected {'an integer' if kind is int else 'a number'}, got {value!r}")
         if kind is int:
             if not isinstance(value, numbers.Integral):
                 raise ParamError(f"parameter {name}: expected an integer, got {value!r}")
@@ -133,9 +143,17 @@ def check_values(table: Mapping[str, Param], values: Mapping[str, Any], ignore: 
     return {name: p.check(name, values[name]) if name in values else p.default for name, p in table.items()}
 
 
-def config_field(default: Any, doc: str, lo: float | None = None, hi: float | None = None, *,
-                 choices: tuple | None = None, read_only: bool = True, lo_open: bool = False,
-                 hi_open: bool = False) -> Any:
+def config_field(
+    default: Any,
+    doc: str,
+    lo: float | None = None,
+    hi: float | None = None,
+    *,
+    choices: tuple | None = None,
+    read_only: bool = True,
+    lo_open: bool = False,
+    hi_open: bool = False,
+) -> Any:
     """A dataclass field described by a :class:`Param` (in ``metadata["param"]``).
 
     The one way a config dataclass documents a field (description, range, choices, read-only) for its node
@@ -162,8 +180,17 @@ def params_from_dataclass(cls) -> dict[str, Param]:
 
 def describe(cls) -> dict[str, dict]:
     """``{field: {"doc", "range", "read_only", "choices", "default", "type"}}`` of a config dataclass."""
-    return {name: {"doc": p.doc, "range": (p.lo, p.hi), "read_only": p.read_only, "choices": p.choices,
-                   "default": p.default, "type": p.kind} for name, p in params_from_dataclass(cls).items()}
+    return {
+        name: {
+            "doc": p.doc,
+            "range": (p.lo, p.hi),
+            "read_only": p.read_only,
+            "choices": p.choices,
+            "default": p.default,
+            "type": p.kind,
+        }
+        for name, p in params_from_dataclass(cls).items()
+    }
 
 
 def check_fields(obj, table: Mapping[str, Param]) -> None:
@@ -172,8 +199,9 @@ def check_fields(obj, table: Mapping[str, Param]) -> None:
         p.check(name, getattr(obj, name))
 
 
-def build_config(cls: Callable, table: Mapping[str, Param], values: Mapping[str, Any],
-                 ignore: Iterable[str] = ()) -> Any:
+def build_config(
+    cls: Callable, table: Mapping[str, Param], values: Mapping[str, Any], ignore: Iterable[str] = ()
+) -> Any:
     """``cls(**checked values)`` for the dataclass fields of ``table``; any refusal is one :class:`ParamError`."""
     checked = check_values(table, values, ignore)
     names = {f.name for f in dataclasses.fields(cls)}
@@ -223,8 +251,14 @@ def add_config_arguments(parser, config, exclude: Iterable[str] = ()) -> None:
         limits = f"; {p.range_text()}" if p.range_text() else ""
         limits += f"; one of {', '.join(map(str, p.choices))}" if p.choices else ""
         metavar = {int: "N", float: "X", str: "TEXT"}[p.kind]
-        parser.add_argument(_flag(name), dest=name, type=p.kind, default=p.default, metavar=metavar,
-                            help=f"{p.doc} (default {p.default!r}{limits})".replace("%", "%%"))
+        parser.add_argument(
+            _flag(name),
+            dest=name,
+            type=p.kind,
+            default=p.default,
+            metavar=metavar,
+            help=f"{p.doc} (default {p.default!r}{limits})".replace("%", "%%"),
+        )
 
 
 def config_values(args, config, exclude: Iterable[str] = ()) -> dict[str, Any]:

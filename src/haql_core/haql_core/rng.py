@@ -40,11 +40,7 @@ def _splitmix64(x: int) -> int:
 
 def rng_state_from_seed(seed) -> np.ndarray:
     """A fresh non-zero ``uint64[1]`` xorshift64* state from an int or a :class:`numpy.random.SeedSequence`."""
-    ss = (
-        seed
-        if isinstance(seed, np.random.SeedSequence)
-        else np.random.SeedSequence(seed)
-    )
+    ss = seed if isinstance(seed, np.random.SeedSequence) else np.random.SeedSequence(seed)
     word = int(ss.generate_state(1, dtype=np.uint64)[0])
     x = _splitmix64(word)
     if x == 0:  # xorshift must never be zero

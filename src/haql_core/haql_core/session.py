@@ -35,19 +35,24 @@ __all__ = [
 class LearnerParams:
     """Learner configuration; defaults are the paper's values (Bianchi et al. (2008), Sec. 6.1-6.2)."""
 
-    alpha: float = config_field(0.1, "alpha, learning rate of Eq. (4) (alpha > 1 overshoots every update's target)",
-                                0.0, 1.0, lo_open=True)
+    alpha: float = config_field(
+        0.1, "alpha, learning rate of Eq. (4) (alpha > 1 overshoots every update's target)", 0.0, 1.0, lo_open=True
+    )
     gamma: float = config_field(0.99, "gamma, discount factor of Eq. (4)", 0.0, 1.0, hi_open=True)
-    epsilon: float = config_field(0.1, "epsilon, exploration rate (\"10%\"); Eq. (10) with p = 1 - epsilon", 0.0, 1.0)
+    epsilon: float = config_field(0.1, 'epsilon, exploration rate ("10%"); Eq. (10) with p = 1 - epsilon', 0.0, 1.0)
     eta: float = config_field(1.0, "eta, heuristic margin of Eq. (11); Eq. (12) uses eta = 1", 0.0)
     goal_reward: float = config_field(10.0, "reward on the step that enters a goal cell (+10 in Sec. 6)")
     step_reward: float = config_field(-1.0, "reward of every other step (-1 in Sec. 6)")
-    max_steps_per_episode: int = config_field(0, "truncate an episode after this many steps (0 = no cap); "
-                                              "truncations are counted and reported", 0)
-    heuristic_update: str = config_field("once", "'once': H from Eq. (12) computed when acceleration starts and "
-                                         "then kept (Sec. 6.2); 'every_step': Table II's \"update H\", Eq. (11) "
-                                         "recomputed with the current Q at each greedy selection",
-                                         choices=("once", "every_step"))
+    max_steps_per_episode: int = config_field(
+        0, "truncate an episode after this many steps (0 = no cap); truncations are counted and reported", 0
+    )
+    heuristic_update: str = config_field(
+        "once",
+        "'once': H from Eq. (12) computed when acceleration starts and "
+        "then kept (Sec. 6.2); 'every_step': Table II's \"update H\", Eq. (11) "
+        "recomputed with the current Q at each greedy selection",
+        choices=("once", "every_step"),
+    )
 
     def __post_init__(self):
         check_fields(self, params_from_dataclass(LearnerParams))
@@ -82,9 +87,7 @@ class GridSession:
         heuristic: the last :class:`HeuristicPolicy` built, or None.
     """
 
-    def __init__(
-        self, world: GridWorld, algo: str, params: LearnerParams | None = None, seed=0
-    ):
+    def __init__(self, world: GridWorld, algo: str, params: LearnerParams | None = None, seed=0):
         if algo not in ALGORITHMS:
             raise ValueError(f"algo must be one of {ALGORITHMS}, got {algo!r}")
         self.world = world
@@ -113,9 +116,7 @@ class GridSession:
     def set_world(self, world: GridWorld) -> None:
         """Change walls/goals between episodes (Secs. 6.2.2, 6.2.3); Q, H and the structure are kept."""
         if (world.rows, world.cols) != (self.world.rows, self.world.cols):
-            raise ValueError(
-                f"new world is {world.rows}x{world.cols}, session has {self.world.rows}x{self.world.cols}"
-            )
+            raise ValueError(f"new world is {world.rows}x{world.cols}, session has {self.world.rows}x{self.world.cols}")
         new_goals = world.is_goal & ~self.world.is_goal
         self._goal_visit_base[new_goals] = self.structure.visits[new_goals]
         self.world = world
@@ -132,9 +133,7 @@ class GridSession:
             return steps
         w, p = self.world, self.params
         if w.start_states.size == 0:
-            raise ValueError(
-                f"{w.name}: no start cell can reach a goal; cannot run episodes"
-            )
+            raise ValueError(f"{w.name}: no start cell can reach a goal; cannot run episodes")
         total = run_episodes_kernel(
             w.next_state,
             w.is_goal,
@@ -179,9 +178,7 @@ class GridSession:
         rebuilt when a new one is found (Sec. 4.2). A cell that becomes a goal through :meth:`set_world` counts
         only once it is reached *after* the change.
         """
-        return np.flatnonzero(
-            self.world.is_goal & (self.structure.visits > self._goal_visit_base)
-        )
+        return np.flatnonzero(self.world.is_goal & (self.structure.visits > self._goal_visit_base))
 
     def has_undiscovered_goals(self) -> bool:
         """True if the current world has goal cells not reached yet (see :meth:`discovered_goals`)."""
@@ -202,9 +199,7 @@ class GridSession:
         self.build_heuristic()
         return True
 
-    def build_heuristic(
-        self, goals=None, min_visits: int = 1, min_fraction: float = 0.0
-    ) -> HeuristicPolicy:
+    def build_heuristic(self, goals=None, min_visits: int = 1, min_fraction: float = 0.0) -> HeuristicPolicy:
         """Build the "Heuristics from Exploration" (Secs. 4, 6.2.1): sketch + Heuristic Backpropagation + Eq. (12).
 
         The map sketch is the structure recorded so far (visited cells, blocked moves, optional visit
@@ -220,9 +215,7 @@ class GridSession:
             min_fraction: visit-frequency threshold of the sketch.
         """
         if not self.uses_heuristic:
-            raise ValueError(
-                f"build_heuristic is only for haql/hasarsa, this session runs {self.algo!r}"
-            )
+            raise ValueError(f"build_heuristic is only for haql/hasarsa, this session runs {self.algo!r}")
         if goals is None:
             # Sec. 4.2: "the algorithm generates the heuristic using all known final states" -- goals never
             # reached are not known to the learner and must not leak into π^H.
@@ -241,14 +234,8 @@ class GridSession:
                 return hp
         else:
             g = np.asarray(goals)
-            goal_idx = (
-                np.flatnonzero(g.ravel())
-                if g.dtype == bool
-                else g.astype(np.int64).ravel()
-            )
-        sketch = self.structure.sketch(
-            min_visits=min_visits, min_fraction=min_fraction, extra_known=goal_idx
-        )
+            goal_idx = np.flatnonzero(g.ravel()) if g.dtype == bool else g.astype(np.int64).ravel()
+        sketch = self.structure.sketch(min_visits=min_visits, min_fraction=min_fraction, extra_known=goal_idx)
         hp = heuristic_backpropagation(sketch, goal_idx)
         self.policy[:] = hp.policy
         self.H[:] = heuristic_values(self.Q, hp.policy, self.params.eta)
@@ -309,9 +296,7 @@ def run_learning(
     (Sec. 4.2, only matters for maps with several goals). For q/sarsa ``accel_episode`` is ignored.
     """
     if sessions < 1 or episodes < 0:
-        raise ValueError(
-            f"need sessions >= 1 and episodes >= 0, got {sessions}, {episodes}"
-        )
+        raise ValueError(f"need sessions >= 1 and episodes >= 0, got {sessions}, {episodes}")
     if accel_episode < 1:
         raise ValueError(f"accel_episode must be >= 1, got {accel_episode}")
     t0 = time.perf_counter()

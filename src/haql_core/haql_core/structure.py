@@ -111,9 +111,7 @@ class StructureRecord:
         """bool[S, 4]: moves observed to fail more often than to succeed (walls, Sec. 4.1)."""
         return self.failed > self.succeeded
 
-    def sketch(
-        self, min_visits: int = 1, min_fraction: float = 0.0, extra_known=None
-    ) -> MapSketch:
+    def sketch(self, min_visits: int = 1, min_fraction: float = 0.0, extra_known=None) -> MapSketch:
         """Map sketch from visited cells and blocked moves (Sec. 6.1.1).
 
         Args:

@@ -38,8 +38,19 @@ from typing import Any
 
 import numpy as np
 
-__all__ = ["Adapter", "SweepError", "SweepParam", "check_settings", "parse_params", "point_id", "points",
-           "run_sweep", "summarize", "write_figures", "write_table"]
+__all__ = [
+    "Adapter",
+    "SweepError",
+    "SweepParam",
+    "check_settings",
+    "parse_params",
+    "point_id",
+    "points",
+    "run_sweep",
+    "summarize",
+    "write_figures",
+    "write_table",
+]
 
 
 class SweepError(Exception):
@@ -197,12 +208,25 @@ def _trainable(config: dict, adapter: Adapter) -> None:
 
     t0 = time.perf_counter()
     res = adapter.trial(config["trial"])
-    tune.report({"rows_json": json.dumps(res["rows"]), "wall_seconds": time.perf_counter() - t0,
-                 "sessions_run": int(res.get("sessions_run", 0)), "done": True})
+    tune.report(
+        {
+            "rows_json": json.dumps(res["rows"]),
+            "wall_seconds": time.perf_counter() - t0,
+            "sessions_run": int(res.get("sessions_run", 0)),
+            "done": True,
+        }
+    )
 
 
-def run_sweep(adapter: Adapter, trials: list[dict], *, retry_failed: bool = False, progress: bool = True,
-              address: str | None = None, workers: int = 0) -> tuple[list[dict], dict]:
+def run_sweep(
+    adapter: Adapter,
+    trials: list[dict],
+    *,
+    retry_failed: bool = False,
+    progress: bool = True,
+    address: str | None = None,
+    workers: int = 0,
+) -> tuple[list[dict], dict]:
     """Run (or resume) the trials on Ray Tune; returns (results, timing).
 
     ``results``: one dict per trial, ``{"trial", "status": "ok"|"error"|"unfinished", "rows", "error",
@@ -222,8 +246,9 @@ def run_sweep(adapter: Adapter, trials: list[dict], *, retry_failed: bool = Fals
     timing: dict = {}
     os.environ.setdefault("RAY_AIR_NEW_OUTPUT", "0")
     with ray_session(address, workers or os.cpu_count() or 1) as info:
-        timing.update(ray_address=info.address, ray_cpus=info.cpus, ray_nodes=info.nodes,
-                      ray_startup_seconds=info.startup_seconds)
+        timing.update(
+            ray_address=info.address, ray_cpus=info.cpus, ray_nodes=info.nodes, ray_startup_seconds=info.startup_seconds
+        )
         t1 = time.perf_counter()
         adapter.prepare(trials, info)
         timing["prepare_seconds"] = time.perf_counter() - t1
@@ -233,8 +258,14 @@ def run_sweep(adapter: Adapter, trials: list[dict], *, retry_failed: bool = Fals
         if restoring:
             state = _finished_trials(exp)
             done_before = state
-        bar = tqdm(total=len(trials), initial=done_before, unit="trial", desc=f"{adapter.kind} sweep",
-                   disable=not progress or not sys.stderr.isatty(), dynamic_ncols=True)
+        bar = tqdm(
+            total=len(trials),
+            initial=done_before,
+            unit="trial",
+            desc=f"{adapter.kind} sweep",
+            disable=not progress or not sys.stderr.isatty(),
+            dynamic_ncols=True,
+        )
         from haql_core._tune_progress import PROGRESS, Progress
 
         PROGRESS.clear()
@@ -242,16 +273,21 @@ def run_sweep(adapter: Adapter, trials: list[dict], *, retry_failed: bool = Fals
         t2 = time.perf_counter()
         try:
             if restoring:
-                tuner = tune.Tuner.restore(str(exp), trainable, resume_unfinished=True, resume_errored=False,
-                                           restart_errored=retry_failed)
+                tuner = tune.Tuner.restore(
+                    str(exp), trainable, resume_unfinished=True, resume_errored=False, restart_errored=retry_failed
+                )
             else:
                 tuner = tune.Tuner(
                     trainable,
                     param_space={"trial": tune.grid_search(trials)},
                     tune_config=tune.TuneConfig(reuse_actors=True),
-                    run_config=tune.RunConfig(name="tune", storage_path=str(out), verbose=0,
-                                              failure_config=tune.FailureConfig(max_failures=1),
-                                              callbacks=[Progress()]),
+                    run_config=tune.RunConfig(
+                        name="tune",
+                        storage_path=str(out),
+                        verbose=0,
+                        failure_config=tune.FailureConfig(max_failures=1),
+                        callbacks=[Progress()],
+                    ),
                 )
             grid = tuner.fit()
         finally:
@@ -269,9 +305,13 @@ def run_sweep(adapter: Adapter, trials: list[dict], *, retry_failed: bool = Fals
             if r.error is not None:
                 results[key] = {"status": "error", "error": _one_line(r.error), "rows": []}
             elif m.get("done"):
-                results[key] = {"status": "ok", "error": "", "rows": json.loads(m["rows_json"]),
-                                "wall_seconds": float(m.get("wall_seconds", 0.0)),
-                                "sessions_run": int(m.get("sessions_run", 0))}
+                results[key] = {
+                    "status": "ok",
+                    "error": "",
+                    "rows": json.loads(m["rows_json"]),
+                    "wall_seconds": float(m.get("wall_seconds", 0.0)),
+                    "sessions_run": int(m.get("sessions_run", 0)),
+                }
         del ray  # imported for the side effect of failing early without Ray
     timing["seconds"] = time.perf_counter() - t0
     ordered = []
@@ -301,14 +341,33 @@ def table_rows(adapter: Adapter, results: list[dict], names: list[str]) -> list[
         t = r["trial"]
         base = {"point": point_id(t["point"]), **{n: t["point"].get(n) for n in names}, "session": t["session"]}
         if r["status"] != "ok":
-            rows.append({**base, "configuration": "", "algorithm": "", "episode": None, "steps": None,
-                         "truncated": None, "status": r["status"], "error": r["error"]})
+            rows.append(
+                {
+                    **base,
+                    "configuration": "",
+                    "algorithm": "",
+                    "episode": None,
+                    "steps": None,
+                    "truncated": None,
+                    "status": r["status"],
+                    "error": r["error"],
+                }
+            )
             continue
         for row in r["rows"]:
             for ep, (steps, trunc) in enumerate(zip(row["steps"], row["truncated"]), 1):
-                rows.append({**base, "configuration": row.get("configuration", ""), "algorithm": row["algorithm"],
-                             "episode": ep, "steps": int(steps), "truncated": bool(trunc), "status": "ok",
-                             "error": ""})
+                rows.append(
+                    {
+                        **base,
+                        "configuration": row.get("configuration", ""),
+                        "algorithm": row["algorithm"],
+                        "episode": ep,
+                        "steps": int(steps),
+                        "truncated": bool(trunc),
+                        "status": "ok",
+                        "error": "",
+                    }
+                )
     return rows
 
 
@@ -346,24 +405,36 @@ def summarize(adapter: Adapter, results: list[dict], names: list[str], confidenc
             continue
         lo, hi = adapter.episodes_that_matter(r["trial"]["point"])
         for row in r["rows"]:
-            s = np.asarray(row["steps"], dtype=float)[lo - 1:hi]
-            g = groups.setdefault((pid, row.get("configuration", ""), row["algorithm"]),
-                                  {"point": r["trial"]["point"], "values": [], "episodes": (lo, hi)})
+            s = np.asarray(row["steps"], dtype=float)[lo - 1 : hi]
+            g = groups.setdefault(
+                (pid, row.get("configuration", ""), row["algorithm"]),
+                {"point": r["trial"]["point"], "values": [], "episodes": (lo, hi)},
+            )
             g["values"].append(float(s.mean()) if s.size else math.nan)
     out = []
     for (pid, conf, alg), g in groups.items():
         v = np.asarray(g["values"])[None, :].T  # (sessions, 1)
         d = describe(v, confidence) if len(v) > 1 else None
-        out.append({"point": pid, **{n: g["point"].get(n) for n in names}, "configuration": conf, "algorithm": alg,
-                    "episodes": f"{g['episodes'][0]}-{g['episodes'][1]}", "sessions": len(v),
-                    "mean_steps": float(v.mean()), "ci_low": float(d.ci_low[0]) if d else math.nan,
-                    "ci_high": float(d.ci_high[0]) if d else math.nan,
-                    "failed_sessions": " ".join(map(str, sorted(failed.get(pid, []))))})
+        out.append(
+            {
+                "point": pid,
+                **{n: g["point"].get(n) for n in names},
+                "configuration": conf,
+                "algorithm": alg,
+                "episodes": f"{g['episodes'][0]}-{g['episodes'][1]}",
+                "sessions": len(v),
+                "mean_steps": float(v.mean()),
+                "ci_low": float(d.ci_low[0]) if d else math.nan,
+                "ci_high": float(d.ci_high[0]) if d else math.nan,
+                "failed_sessions": " ".join(map(str, sorted(failed.get(pid, [])))),
+            }
+        )
     return out
 
 
-def write_figures(out: Path, summary: list[dict], names: list[str], kind: str, sessions: int,
-                  confidence: float = 0.95) -> list[Path]:
+def write_figures(
+    out: Path, summary: list[dict], names: list[str], kind: str, sessions: int, confidence: float = 0.95
+) -> list[Path]:
     """``fig_<param>.png`` per swept parameter: mean steps in the episodes that matter vs the parameter.
 
     One line per algorithm (and per combination of the other swept parameters), 95 % t intervals.
@@ -401,8 +472,10 @@ def write_figures(out: Path, summary: list[dict], names: list[str], kind: str, s
         ax.set_xlabel(name)
         ax.set_ylabel(f"mean steps per episode, episodes {', '.join(eps)}")
         n = sorted({s["sessions"] for s in summary})
-        ax.set_title(f"{kind} sweep over {name}: mean of {'/'.join(map(str, n))} sessions, "
-                     f"{confidence:.0%} t interval", fontsize=9)
+        ax.set_title(
+            f"{kind} sweep over {name}: mean of {'/'.join(map(str, n))} sessions, {confidence:.0%} t interval",
+            fontsize=9,
+        )
         ax.grid(alpha=0.3)
         ax.legend(fontsize=7)
         fig.tight_layout()

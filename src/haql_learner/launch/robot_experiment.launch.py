@@ -17,8 +17,15 @@ from launch.events import Shutdown
 from launch_ros.actions import Node
 
 ARGS = {
-    "algorithm": "haql", "episodes": "10", "max_steps": "0", "eta": "5.0", "seed": "0", "session": "0",
-    "particles": "10000", "timeout": "30.0", "bag": "bags/robot_launch.mcap",
+    "algorithm": "haql",
+    "episodes": "10",
+    "max_steps": "0",
+    "eta": "5.0",
+    "seed": "0",
+    "session": "0",
+    "particles": "10000",
+    "timeout": "30.0",
+    "bag": "bags/robot_launch.mcap",
 }
 
 
@@ -28,20 +35,30 @@ def _session(context):
 
     a = context.launch_configurations
     learner = {"episodes": int(a["episodes"]), "max_steps": int(a["max_steps"]), "eta": float(a["eta"])}
-    params = session_parameters(a["algorithm"], int(a["session"]), int(a["seed"]), learner, int(a["particles"]),
-                                float(a["timeout"]))
-    nodes = {name: Node(package=pkg, executable=name, name=name, output="screen", parameters=[params[name]])
-             for pkg, name in (("haql_sim", "simulator"), ("haql_localization", "mcl"),
-                               ("haql_learner", "heuristic"), ("haql_learner", "learner"))}
+    params = session_parameters(
+        a["algorithm"], int(a["session"]), int(a["seed"]), learner, int(a["particles"]), float(a["timeout"])
+    )
+    nodes = {
+        name: Node(package=pkg, executable=name, name=name, output="screen", parameters=[params[name]])
+        for pkg, name in (
+            ("haql_sim", "simulator"),
+            ("haql_localization", "mcl"),
+            ("haql_learner", "heuristic"),
+            ("haql_learner", "learner"),
+        )
+    }
     recorder = Node(package="haql_ros", executable="recorder", name="recorder", parameters=[{"output": a["bag"]}])
-    shutdown = RegisterEventHandler(OnProcessExit(target_action=nodes["learner"],
-                                                  on_exit=[EmitEvent(event=Shutdown())]))
+    shutdown = RegisterEventHandler(
+        OnProcessExit(target_action=nodes["learner"], on_exit=[EmitEvent(event=Shutdown())])
+    )
     return [recorder, *nodes.values(), shutdown]
 
 
 def generate_launch_description():
     """Launch arguments, then the session's nodes (simulator, mcl, heuristic, learner, recorder)."""
-    return LaunchDescription([
-        *[DeclareLaunchArgument(k, default_value=v) for k, v in ARGS.items()],
-        OpaqueFunction(function=_session),
-    ])
+    return LaunchDescription(
+        [
+            *[DeclareLaunchArgument(k, default_value=v) for k, v in ARGS.items()],
+            OpaqueFunction(function=_session),
+        ]
+    )

@@ -44,8 +44,12 @@ _CONV_HOLD = 20
 def _sim_geometry(sim):
     from .core import SonarGeometry
 
-    return SonarGeometry(np.asarray(sim.sonar_mounts), float(sim.sonar_cone_width), float(sim.sonar_min_range),
-                         float(sim.sonar_max_range))
+    return SonarGeometry(
+        np.asarray(sim.sonar_mounts),
+        float(sim.sonar_cone_width),
+        float(sim.sonar_min_range),
+        float(sim.sonar_max_range),
+    )
 
 
 def _errors(est, true) -> tuple[float, float]:
@@ -54,13 +58,18 @@ def _errors(est, true) -> tuple[float, float]:
     return pos, ang
 
 
-def convergence_step(pos_err: np.ndarray, ang_err: np.ndarray, pos_tol: float = _CONV_POS,
-                     ang_tol: float = _CONV_ANG, hold: int = _CONV_HOLD) -> int:
+def convergence_step(
+    pos_err: np.ndarray,
+    ang_err: np.ndarray,
+    pos_tol: float = _CONV_POS,
+    ang_tol: float = _CONV_ANG,
+    hold: int = _CONV_HOLD,
+) -> int:
     """First step from which position and heading errors stay within tolerance for ``hold`` steps; -1 if never."""
     ok = (pos_err <= pos_tol) & (ang_err <= ang_tol)
     n = ok.size
     for k in range(n):
-        if ok[k:k + hold].all() and (k + hold <= n or ok[k:].all()):
+        if ok[k : k + hold].all() and (k + hold <= n or ok[k:].all()):
             return k
     return -1
 
@@ -86,10 +95,25 @@ def run_accuracy(steps: int, seed: int, mcl_config, sim_config=None, progress: b
             est = mcl.update((r.odom_pose.x, r.odom_pose.y, r.odom_pose.theta), r.ranges)
             dt = time.perf_counter() - t0
             pos, ang = _errors(est, r.true_pose)
-            rows.append(dict(step=step, action=r.action, bumped=int(r.bumped), true_x=r.true_pose.x,
-                             true_y=r.true_pose.y, true_theta=r.true_pose.theta, est_x=est.x, est_y=est.y,
-                             est_theta=est.theta, pos_err=pos, ang_err=ang, n_particles=est.n_particles,
-                             converged=int(est.converged), cluster_weight=est.cluster_weight, update_s=dt))
+            rows.append(
+                dict(
+                    step=step,
+                    action=r.action,
+                    bumped=int(r.bumped),
+                    true_x=r.true_pose.x,
+                    true_y=r.true_pose.y,
+                    true_theta=r.true_pose.theta,
+                    est_x=est.x,
+                    est_y=est.y,
+                    est_theta=est.theta,
+                    pos_err=pos,
+                    ang_err=ang,
+                    n_particles=est.n_particles,
+                    converged=int(est.converged),
+                    cluster_weight=est.cluster_weight,
+                    update_s=dt,
+                )
+            )
     pos_err = np.array([r["pos_err"] for r in rows])
     ang_err = np.array([r["ang_err"] for r in rows])
     k = convergence_step(pos_err, ang_err)
@@ -137,11 +161,17 @@ def run_global_starts(n_starts: int, actions: int, seed: int, mcl_config, progre
             if settled[-1] < 20:
                 tracking.extend(err[20:].tolist())
     settled_a = np.asarray(settled)
-    return dict(starts=n_starts, actions=actions, settled_step=settled,
-                median_settled=float(np.median(settled_a)), p90_settled=float(np.percentile(settled_a, 90)),
-                never=float(np.mean(settled_a >= actions - _CONV_HOLD)), wrong_steps=float(np.mean(wrong)),
-                tracking_median=float(np.median(tracking)) if tracking else float("nan"),
-                tracking_p95=float(np.percentile(tracking, 95)) if tracking else float("nan"))
+    return dict(
+        starts=n_starts,
+        actions=actions,
+        settled_step=settled,
+        median_settled=float(np.median(settled_a)),
+        p90_settled=float(np.percentile(settled_a, 90)),
+        never=float(np.mean(settled_a >= actions - _CONV_HOLD)),
+        wrong_steps=float(np.mean(wrong)),
+        tracking_median=float(np.median(tracking)) if tracking else float("nan"),
+        tracking_p95=float(np.percentile(tracking, 95)) if tracking else float("nan"),
+    )
 
 
 def _record(steps: int, seed: int):
@@ -157,8 +187,9 @@ def _record(steps: int, seed: int):
         for step in range(steps + 1):
             if step > 0:
                 r = sim.execute(int(rng.integers(0, 4)))
-            out.append(((r.odom_pose.x, r.odom_pose.y, r.odom_pose.theta), np.asarray(r.ranges, dtype=np.float64),
-                        r.true_pose))
+            out.append(
+                ((r.odom_pose.x, r.odom_pose.y, r.odom_pose.theta), np.asarray(r.ranges, dtype=np.float64), r.true_pose)
+            )
     return occ_map, geometry, out
 
 
@@ -182,8 +213,13 @@ def run_speed(mcl_config, steps: int = 300, seed: int = 0, repeats: int = 3) -> 
             errs.append(_errors(est, true)[0])
         wall, cpu = time.perf_counter() - w0, time.process_time() - c0
         n = len(seq) - 10
-        res = dict(updates_per_s_wall=n / wall, updates_per_s_cpu=n / max(cpu, 1e-9),
-                   median_particles=float(np.median(counts)), median_pos_err=float(np.median(errs)), updates=n)
+        res = dict(
+            updates_per_s_wall=n / wall,
+            updates_per_s_cpu=n / max(cpu, 1e-9),
+            median_particles=float(np.median(counts)),
+            median_pos_err=float(np.median(errs)),
+            updates=n,
+        )
         if best is None or res["updates_per_s_cpu"] > best["updates_per_s_cpu"]:
             best = res
     return best
@@ -239,8 +275,13 @@ def main(argv=None) -> int:
     ap.add_argument("--sensor-model", choices=("beam", "likelihood_field"), default="beam")
     ap.add_argument("--starts", type=int, default=0, help="global-start runs (0 = skip; README uses 80)")
     ap.add_argument("--start-actions", type=int, default=150, help="random actions per global start (default 150)")
-    ap.add_argument("--set", action="append", default=[], metavar="FIELD=VALUE",
-                    help="override an MclConfig field, e.g. sigma_hit=0.15 (repeatable)")
+    ap.add_argument(
+        "--set",
+        action="append",
+        default=[],
+        metavar="FIELD=VALUE",
+        help="override an MclConfig field, e.g. sigma_hit=0.15 (repeatable)",
+    )
     ap.add_argument("--out", type=Path, default=Path("results/mcl_bench"), help="output directory")
     ap.add_argument("--no-progress", action="store_true")
     args = ap.parse_args(argv)
@@ -252,14 +293,18 @@ def main(argv=None) -> int:
     for item in args.set:
         name, sep, value = item.partition("=")
         if not sep or name not in fields or name == "seed":
-            print(f"haql-mcl-bench: error: --set {item!r}: expected FIELD=VALUE with an MclConfig field other "
-                  "than seed", file=sys.stderr)
+            print(
+                f"haql-mcl-bench: error: --set {item!r}: expected FIELD=VALUE with an MclConfig field other than seed",
+                file=sys.stderr,
+            )
             return 2
         try:
             overrides[name] = type(fields[name]["default"])(value)
         except ValueError:
-            print(f"haql-mcl-bench: error: --set {item!r}: not a {type(fields[name]['default']).__name__}",
-                  file=sys.stderr)
+            print(
+                f"haql-mcl-bench: error: --set {item!r}: not a {type(fields[name]['default']).__name__}",
+                file=sys.stderr,
+            )
             return 2
     try:
         base = MclConfig(**{"seed": args.seed, "sensor_model": args.sensor_model, **overrides})
@@ -267,19 +312,27 @@ def main(argv=None) -> int:
         print(f"haql-mcl-bench: error: {exc}", file=sys.stderr)
         return 2
     args.out.mkdir(parents=True, exist_ok=True)
-    report = dict(args={k: str(v) for k, v in vars(args).items()}, mcl_config=dataclasses.asdict(base),
-                  versions=_versions(), date_utc=time.strftime("%Y-%m-%dT%H:%M:%SZ", time.gmtime()))
+    report = dict(
+        args={k: str(v) for k, v in vars(args).items()},
+        mcl_config=dataclasses.asdict(base),
+        versions=_versions(),
+        date_utc=time.strftime("%Y-%m-%dT%H:%M:%SZ", time.gmtime()),
+    )
     if not args.skip_speed:
         fixed = dataclasses.replace(base, min_particles=base.max_particles)
         s_fixed = run_speed(fixed, args.speed_steps, args.seed)
         s_kld = run_speed(base, args.speed_steps, args.seed)
         report["speed_fixed_10000"] = s_fixed
         report["speed_kld"] = s_kld
-        print(f"speed, fixed {fixed.max_particles} particles: {s_fixed['updates_per_s_wall']:.0f} updates/s wall, "
-              f"{s_fixed['updates_per_s_cpu']:.0f} updates/s CPU (target >= 600)")
-        print(f"speed, KLD converged ({s_kld['median_particles']:.0f} particles median): "
-              f"{s_kld['updates_per_s_wall']:.0f} updates/s wall, {s_kld['updates_per_s_cpu']:.0f} updates/s CPU "
-              f"= {s_kld['updates_per_s_cpu'] / s_fixed['updates_per_s_cpu']:.1f}x fixed (target >= 5x)")
+        print(
+            f"speed, fixed {fixed.max_particles} particles: {s_fixed['updates_per_s_wall']:.0f} updates/s wall, "
+            f"{s_fixed['updates_per_s_cpu']:.0f} updates/s CPU (target >= 600)"
+        )
+        print(
+            f"speed, KLD converged ({s_kld['median_particles']:.0f} particles median): "
+            f"{s_kld['updates_per_s_wall']:.0f} updates/s wall, {s_kld['updates_per_s_cpu']:.0f} updates/s CPU "
+            f"= {s_kld['updates_per_s_cpu'] / s_fixed['updates_per_s_cpu']:.1f}x fixed (target >= 5x)"
+        )
     if not args.skip_accuracy:
         acc = run_accuracy(args.steps, args.seed, base, progress=not args.no_progress)
         s = acc["summary"]
@@ -289,23 +342,29 @@ def main(argv=None) -> int:
             w = csv.DictWriter(fh, fieldnames=list(acc["rows"][0]))
             w.writeheader()
             w.writerows(acc["rows"])
-        title = (f"MCL from global localization, {args.steps}-action random walk, default arena, seed {args.seed}: "
-                 f"converged at step {s['convergence_step']}, median {s['median_pos_err']:.3f} m / "
-                 f"{s['median_ang_err']:.3f} rad")
+        title = (
+            f"MCL from global localization, {args.steps}-action random walk, default arena, seed {args.seed}: "
+            f"converged at step {s['convergence_step']}, median {s['median_pos_err']:.3f} m / "
+            f"{s['median_ang_err']:.3f} rad"
+        )
         plot_error_curve(acc["rows"], s, args.out / "error_curve.png", title)
-        print(f"accuracy ({args.steps} actions from global localization, seed {args.seed}): converged at step "
-              f"{s['convergence_step']} (error <= {_CONV_POS} m / {_CONV_ANG} rad for {_CONV_HOLD} steps); after "
-              f"that median error {s['median_pos_err']:.3f} m, {s['median_ang_err']:.3f} rad (targets <= 0.10); "
-              f"95th pct {s['p95_pos_err']:.3f} m, {s['p95_ang_err']:.3f} rad; "
-              f"median particles {s['median_particles_after']:.0f}")
+        print(
+            f"accuracy ({args.steps} actions from global localization, seed {args.seed}): converged at step "
+            f"{s['convergence_step']} (error <= {_CONV_POS} m / {_CONV_ANG} rad for {_CONV_HOLD} steps); after "
+            f"that median error {s['median_pos_err']:.3f} m, {s['median_ang_err']:.3f} rad (targets <= 0.10); "
+            f"95th pct {s['p95_pos_err']:.3f} m, {s['p95_ang_err']:.3f} rad; "
+            f"median particles {s['median_particles_after']:.0f}"
+        )
         print(f"wrote {args.out / 'steps.csv'} and {args.out / 'error_curve.png'}")
     if args.starts > 0:
         g = run_global_starts(args.starts, args.start_actions, args.seed, base, progress=not args.no_progress)
         report["global_starts"] = g
-        print(f"global starts ({g['starts']} x {g['actions']} actions, sigma_hit {base.sigma_hit}): error <= "
-              f"{_CONV_POS} m for good after {g['median_settled']:.0f} actions median, {g['p90_settled']:.0f} p90; "
-              f"never: {100 * g['never']:.1f} % of starts; wrong estimate in {100 * g['wrong_steps']:.1f} % of steps; "
-              f"tracking error {g['tracking_median']:.3f} m median, {g['tracking_p95']:.3f} m p95")
+        print(
+            f"global starts ({g['starts']} x {g['actions']} actions, sigma_hit {base.sigma_hit}): error <= "
+            f"{_CONV_POS} m for good after {g['median_settled']:.0f} actions median, {g['p90_settled']:.0f} p90; "
+            f"never: {100 * g['never']:.1f} % of starts; wrong estimate in {100 * g['wrong_steps']:.1f} % of steps; "
+            f"tracking error {g['tracking_median']:.3f} m median, {g['tracking_p95']:.3f} m p95"
+        )
     (args.out / "config.json").write_text(json.dumps(report, indent=2, default=str))
     return 0
 

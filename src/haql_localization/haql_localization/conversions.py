@@ -65,13 +65,13 @@ def particles_to_cdr(particles: np.ndarray, stamp_ns: int, frame_id: str) -> byt
     sec, nanosec = divmod(int(stamp_ns), 1_000_000_000)
     name = frame_id.encode() + b"\0"
     head = struct.pack("<4siiI", b"\x00\x01\x00\x00", sec, nanosec, len(name)) + name
-    body_off = len(head) - 4                         # CDR alignment counts from after the encapsulation
+    body_off = len(head) - 4  # CDR alignment counts from after the encapsulation
     head += b"\0" * (-body_off % 4)
     n = int(particles.shape[0])
     head += struct.pack("<I", n)
     body_off = len(head) - 4
     if n:
-        head += b"\0" * (-body_off % 8)             # doubles align to 8
+        head += b"\0" * (-body_off % 8)  # doubles align to 8
     poses = np.zeros((n, 7), dtype="<f8")
     poses[:, 0] = particles[:, 0]
     poses[:, 1] = particles[:, 1]
@@ -119,9 +119,13 @@ def map_from_occupancy_grid(msg) -> OccupancyMap:
     grid = data.reshape(h, w)
     unknown = grid < 0
     occupied = (grid >= OCCUPIED_THRESHOLD) | unknown
-    return OccupancyMap(occupied=occupied, unknown=unknown, resolution=res,
-                        origin=(float(msg.info.origin.position.x), float(msg.info.origin.position.y)),
-                        source="map topic")
+    return OccupancyMap(
+        occupied=occupied,
+        unknown=unknown,
+        resolution=res,
+        origin=(float(msg.info.origin.position.x), float(msg.info.origin.position.y)),
+        source="map topic",
+    )
 
 
 def sonar_geometry_from_msg(msg, mount_xy: np.ndarray) -> SonarGeometry:
@@ -139,11 +143,13 @@ def sonar_geometry_from_msg(msg, mount_xy: np.ndarray) -> SonarGeometry:
         raise LocalizationError(f"sonar: {len(msg.ranges)} ranges but {angles.size} beam angles")
     if len(msg.mount_x) or len(msg.mount_y):
         if len(msg.mount_x) != angles.size or len(msg.mount_y) != angles.size:
-            raise LocalizationError(f"sonar: {angles.size} beams but {len(msg.mount_x)} mount_x and "
-                                    f"{len(msg.mount_y)} mount_y values")
+            raise LocalizationError(
+                f"sonar: {angles.size} beams but {len(msg.mount_x)} mount_x and {len(msg.mount_y)} mount_y values"
+            )
         mount_xy = np.column_stack([np.asarray(msg.mount_x, np.float64), np.asarray(msg.mount_y, np.float64)])
     if mount_xy.shape[0] != angles.size:
         raise LocalizationError(
-            f"sonar: {angles.size} beams but parameter sonar_mount_xy gives {mount_xy.shape[0]} mount positions")
+            f"sonar: {angles.size} beams but parameter sonar_mount_xy gives {mount_xy.shape[0]} mount positions"
+        )
     mounts = np.column_stack([mount_xy, angles])
     return SonarGeometry(mounts, float(msg.cone_width), float(msg.min_range), float(msg.max_range))

@@ -70,80 +70,136 @@ def mcl_parameters() -> dict:
 class MclConfig:
     """Parameters of :class:`MonteCarloLocalization` (nav2_amcl names where the meaning is the same)."""
 
-    min_particles: int = config_field(500, "Lower bound of the KLD-sampling particle count (nav2 ``min_particles``).",
-                                      1, 10**7)
-    max_particles: int = config_field(10000, "Upper bound of the particle count and size of global localization: "
-                                      "10,000 as in Sec. 6.3 of the paper.", 1, 10**7)
-    alpha1: float = config_field(0.05, "Rotation noise from rotation, variance per rad^2 (Probabilistic Robotics "
-                                 "Table 5.6 alpha1; nav2 ``alpha1``).", 0.0, 10.0)
+    min_particles: int = config_field(
+        500, "Lower bound of the KLD-sampling particle count (nav2 ``min_particles``).", 1, 10**7
+    )
+    max_particles: int = config_field(
+        10000,
+        "Upper bound of the particle count and size of global localization: 10,000 as in Sec. 6.3 of the paper.",
+        1,
+        10**7,
+    )
+    alpha1: float = config_field(
+        0.05,
+        "Rotation noise from rotation, variance per rad^2 (Probabilistic Robotics Table 5.6 alpha1; nav2 ``alpha1``).",
+        0.0,
+        10.0,
+    )
     alpha2: float = config_field(0.02, "Rotation noise from translation, rad^2 per m^2 (alpha2).", 0.0, 10.0)
     alpha3: float = config_field(0.05, "Translation noise from translation, variance per m^2 (alpha3).", 0.0, 10.0)
     alpha4: float = config_field(0.02, "Translation noise from rotation, m^2 per rad^2 (alpha4).", 0.0, 10.0)
-    sensor_model: str = config_field("beam", '``"beam"`` (hit/short/max/rand mixture over the cone range table) or '
-                                     '``"likelihood_field"``.')
+    sensor_model: str = config_field(
+        "beam", '``"beam"`` (hit/short/max/rand mixture over the cone range table) or ``"likelihood_field"``.'
+    )
     z_hit: float = config_field(0.7, "Mixture weight of the Gaussian hit component (z_hit).", 0.0, 1.0)
     z_short: float = config_field(0.05, "Mixture weight of unexpected short readings (z_short).", 0.0, 1.0)
     z_max: float = config_field(0.05, 'Mixture weight of max-range ("no echo") readings (z_max).', 0.0, 1.0)
     z_rand: float = config_field(0.2, "Mixture weight of uniformly random readings (z_rand).", 0.0, 1.0)
-    sigma_hit: float = config_field(0.4, "Standard deviation of the hit component, m (sigma_hit); also the "
-                                    "likelihood-field Gaussian. Wider than the simulator's 0.03 m range noise on "
-                                    "purpose: the 8 beams' model errors (cone minimum, table quantization) are "
-                                    "correlated, and the product of 8 sharp likelihoods commits global localization "
-                                    "to a wrong cluster. ``haql-mcl-bench --starts 80`` (80 global starts, 150 "
-                                    "actions each): 0.15 m never converged in 15 % of the starts (21.8 % of all "
-                                    "steps wrong), 0.4 m in 2.5 % (7.5 %), at a tracking error of 0.044 m median "
-                                    "instead of 0.024 m.", 0.0, 10.0, lo_open=True)
-    lambda_short: float = config_field(0.1, "Rate of the exponential short-reading component, 1/m (lambda_short).",
-                                       0.0, 1000.0, lo_open=True)
-    laser_likelihood_max_dist: float = config_field(2.0, "Likelihood field: distances to obstacles are clipped to "
-                                                    "this value, m (nav2 name kept).")
-    pf_err: float = config_field(0.05, "KLD-sampling bound on the KL divergence epsilon (Fox 2003; nav2 ``pf_err``).",
-                                 0.0, 1.0, lo_open=True)
-    pf_z: float = config_field(0.99, "KLD-sampling standard normal quantile z_{1-delta}, used as nav2 uses ``pf_z``.",
-                               0.0, 1.0, lo_open=True, hi_open=True)
+    sigma_hit: float = config_field(
+        0.4,
+        "Standard deviation of the hit component, m (sigma_hit); also the "
+        "likelihood-field Gaussian. Wider than the simulator's 0.03 m range noise on "
+        "purpose: the 8 beams' model errors (cone minimum, table quantization) are "
+        "correlated, and the product of 8 sharp likelihoods commits global localization "
+        "to a wrong cluster. ``haql-mcl-bench --starts 80`` (80 global starts, 150 "
+        "actions each): 0.15 m never converged in 15 % of the starts (21.8 % of all "
+        "steps wrong), 0.4 m in 2.5 % (7.5 %), at a tracking error of 0.044 m median "
+        "instead of 0.024 m.",
+        0.0,
+        10.0,
+        lo_open=True,
+    )
+    lambda_short: float = config_field(
+        0.1, "Rate of the exponential short-reading component, 1/m (lambda_short).", 0.0, 1000.0, lo_open=True
+    )
+    laser_likelihood_max_dist: float = config_field(
+        2.0, "Likelihood field: distances to obstacles are clipped to this value, m (nav2 name kept)."
+    )
+    pf_err: float = config_field(
+        0.05, "KLD-sampling bound on the KL divergence epsilon (Fox 2003; nav2 ``pf_err``).", 0.0, 1.0, lo_open=True
+    )
+    pf_z: float = config_field(
+        0.99,
+        "KLD-sampling standard normal quantile z_{1-delta}, used as nav2 uses ``pf_z``.",
+        0.0,
+        1.0,
+        lo_open=True,
+        hi_open=True,
+    )
     kld_bin_xy: float = config_field(0.5, "KLD / clustering bin size in x and y, m (nav2's kd-tree uses 0.5 m).")
-    kld_bin_theta: float = config_field(math.radians(10.0), "KLD / clustering bin size in heading, rad (nav2 uses 10 "
-                                        "deg).")
-    recovery_alpha_slow: float = config_field(0.001, "Decay of the slow average likelihood w_slow (Table 8.3 "
-                                              "alpha_slow); 0 disables recovery.", 0.0, 1.0)
-    recovery_alpha_fast: float = config_field(0.1, "Decay of the fast average likelihood w_fast (Table 8.3 "
-                                              "alpha_fast); 0 disables recovery.", 0.0, 1.0)
-    recovery_threshold: float = config_field(0.2, "Inject random particles only when w_fast < recovery_threshold * "
-                                             "w_slow, with probability 1 - w_fast / (recovery_threshold * w_slow); "
-                                             "1.0 is Table 8.3 exactly, lower values ignore the ordinary ups and "
-                                             "downs of the likelihood along a path and react to a real collapse "
-                                             "(kidnapping).")
-    resample_interval: int = config_field(1, "Consider resampling every this many sensor updates (nav2 "
-                                          "``resample_interval``).", 1, 10**6)
-    resample_ess_ratio: float = config_field(0.5, "Resample when the effective sample size is below this fraction of "
-                                             "the particle count.")
-    update_min_d: float = config_field(0.0, "Skip the update unless the odometry moved this far since the last one, "
-                                       "m (nav2; 0 = always update).")
-    update_min_a: float = config_field(0.0, "Skip the update unless the odometry turned this much since the last "
-                                       "one, rad (nav2; 0 = always).")
-    initial_cov_xx: float = config_field(0.25, "Default x variance of "
-                                         ":meth:`MonteCarloLocalization.set_initial_pose`, m^2 (nav2 "
-                                         "``initial_cov_xx``).")
+    kld_bin_theta: float = config_field(
+        math.radians(10.0), "KLD / clustering bin size in heading, rad (nav2 uses 10 deg)."
+    )
+    recovery_alpha_slow: float = config_field(
+        0.001, "Decay of the slow average likelihood w_slow (Table 8.3 alpha_slow); 0 disables recovery.", 0.0, 1.0
+    )
+    recovery_alpha_fast: float = config_field(
+        0.1, "Decay of the fast average likelihood w_fast (Table 8.3 alpha_fast); 0 disables recovery.", 0.0, 1.0
+    )
+    recovery_threshold: float = config_field(
+        0.2,
+        "Inject random particles only when w_fast < recovery_threshold * "
+        "w_slow, with probability 1 - w_fast / (recovery_threshold * w_slow); "
+        "1.0 is Table 8.3 exactly, lower values ignore the ordinary ups and "
+        "downs of the likelihood along a path and react to a real collapse "
+        "(kidnapping).",
+    )
+    resample_interval: int = config_field(
+        1, "Consider resampling every this many sensor updates (nav2 ``resample_interval``).", 1, 10**6
+    )
+    resample_ess_ratio: float = config_field(
+        0.5, "Resample when the effective sample size is below this fraction of the particle count."
+    )
+    update_min_d: float = config_field(
+        0.0, "Skip the update unless the odometry moved this far since the last one, m (nav2; 0 = always update)."
+    )
+    update_min_a: float = config_field(
+        0.0, "Skip the update unless the odometry turned this much since the last one, rad (nav2; 0 = always)."
+    )
+    initial_cov_xx: float = config_field(
+        0.25, "Default x variance of :meth:`MonteCarloLocalization.set_initial_pose`, m^2 (nav2 ``initial_cov_xx``)."
+    )
     initial_cov_yy: float = config_field(0.25, "Default y variance of the initial pose, m^2.")
     initial_cov_aa: float = config_field((math.pi / 12.0) ** 2, "Default heading variance of the initial pose, rad^2.")
-    range_table_headings: int = config_field(144, "Heading bins of the precomputed expected-range table (144 = 2.5 "
-                                             "deg; cone rays that fall on whole bins, e.g. +-7.5 deg of the "
-                                             "simulator's 15 deg cone with 3 rays, reuse the axis rays and make the "
-                                             "table cheap).", 1, 100_000)
-    cone_rays: int = config_field(3, "Rays spread uniformly over the sonar cone; the expected range is their minimum "
-                                  "(1 = beam axis only).", 1, 1000)
-    range_quantum: float = config_field(0.02, "Quantization step of the range table, m (well below sigma_hit; fewer "
-                                        "steps = a cheaper per-update table).")
-    pose_table_max_mb: float = config_field(512.0, "Beam model: precompute the expected ranges of all beams per "
-                                            "robot cell x heading (about 4x faster updates) when that table needs at "
-                                            "most this many MiB; otherwise look up each beam's sensor cell.")
-    converged_weight: float = config_field(0.9, "The filter counts as converged when the main cluster holds at least "
-                                           "this weight ...")
-    converged_radius: float = config_field(0.3, "... and its position standard deviation sqrt(var_x + var_y) is at "
-                                           "most this, m.")
-    seed: int = config_field(0, "Seed of the filter's random generator (motion noise, resampling, global "
-                             "localization); an update given its sensor stamp draws from a generator keyed by (seed, "
-                             "stamp), see :meth:`MonteCarloLocalization.update`.", 0, 2**63 - 1)
+    range_table_headings: int = config_field(
+        144,
+        "Heading bins of the precomputed expected-range table (144 = 2.5 "
+        "deg; cone rays that fall on whole bins, e.g. +-7.5 deg of the "
+        "simulator's 15 deg cone with 3 rays, reuse the axis rays and make the "
+        "table cheap).",
+        1,
+        100_000,
+    )
+    cone_rays: int = config_field(
+        3,
+        "Rays spread uniformly over the sonar cone; the expected range is their minimum (1 = beam axis only).",
+        1,
+        1000,
+    )
+    range_quantum: float = config_field(
+        0.02,
+        "Quantization step of the range table, m (well below sigma_hit; fewer steps = a cheaper per-update table).",
+    )
+    pose_table_max_mb: float = config_field(
+        512.0,
+        "Beam model: precompute the expected ranges of all beams per "
+        "robot cell x heading (about 4x faster updates) when that table needs at "
+        "most this many MiB; otherwise look up each beam's sensor cell.",
+    )
+    converged_weight: float = config_field(
+        0.9, "The filter counts as converged when the main cluster holds at least this weight ..."
+    )
+    converged_radius: float = config_field(
+        0.3, "... and its position standard deviation sqrt(var_x + var_y) is at most this, m."
+    )
+    seed: int = config_field(
+        0,
+        "Seed of the filter's random generator (motion noise, resampling, global "
+        "localization); an update given its sensor stamp draws from a generator keyed by (seed, "
+        "stamp), see :meth:`MonteCarloLocalization.update`.",
+        0,
+        2**63 - 1,
+    )
 
     @classmethod
     def describe(cls) -> dict[str, dict]:
@@ -159,8 +215,7 @@ class MclConfig:
         except ParamError as exc:
             raise LocalizationError(str(exc)) from None
 
-        for name in ("min_particles", "max_particles", "resample_interval", "range_table_headings",
-                     "cone_rays"):
+        for name in ("min_particles", "max_particles", "resample_interval", "range_table_headings", "cone_rays"):
             v = getattr(self, name)
             if isinstance(v, bool) or not isinstance(v, (int, np.integer)) or v < 1:
                 bad(name, "must be a positive integer")
@@ -170,14 +225,36 @@ class MclConfig:
             v = getattr(self, f.name)
             if isinstance(v, float) and not math.isfinite(v):
                 bad(f.name, "must be finite")
-        for name in ("alpha1", "alpha2", "alpha3", "alpha4", "z_hit", "z_short", "z_max", "z_rand",
-                     "recovery_alpha_slow", "recovery_alpha_fast", "update_min_d", "update_min_a",
-                     "initial_cov_xx", "initial_cov_yy", "initial_cov_aa"):
+        for name in (
+            "alpha1",
+            "alpha2",
+            "alpha3",
+            "alpha4",
+            "z_hit",
+            "z_short",
+            "z_max",
+            "z_rand",
+            "recovery_alpha_slow",
+            "recovery_alpha_fast",
+            "update_min_d",
+            "update_min_a",
+            "initial_cov_xx",
+            "initial_cov_yy",
+            "initial_cov_aa",
+        ):
             if getattr(self, name) < 0:
                 bad(name, "must be >= 0")
-        for name in ("sigma_hit", "lambda_short", "laser_likelihood_max_dist", "pf_err", "kld_bin_xy",
-                     "pose_table_max_mb",
-                     "kld_bin_theta", "range_quantum", "converged_radius"):
+        for name in (
+            "sigma_hit",
+            "lambda_short",
+            "laser_likelihood_max_dist",
+            "pf_err",
+            "kld_bin_xy",
+            "pose_table_max_mb",
+            "kld_bin_theta",
+            "range_quantum",
+            "converged_radius",
+        ):
             if not getattr(self, name) > 0:
                 bad(name, "must be > 0")
         if self.z_hit + self.z_short + self.z_max + self.z_rand <= 0:
@@ -225,7 +302,8 @@ class SonarGeometry:
             raise LocalizationError(f"SonarGeometry.cone_width: must be in [0, 2 pi), got {self.cone_width}")
         if not 0.0 <= self.min_range < self.max_range:
             raise LocalizationError(
-                f"SonarGeometry: need 0 <= min_range < max_range, got {self.min_range}, {self.max_range}")
+                f"SonarGeometry: need 0 <= min_range < max_range, got {self.min_range}, {self.max_range}"
+            )
 
     @property
     def n_beams(self) -> int:
@@ -280,14 +358,29 @@ def _range_table(occ_map: OccupancyMap, sonar: SonarGeometry, config: MclConfig)
     n_off = config.cone_rays
     half = 0.5 * sonar.cone_width
     offsets = np.linspace(-half, half, n_off) if n_off > 1 else np.zeros(1)
-    key = (occ_map.occupied.tobytes(), occ_map.occupied.shape, occ_map.resolution, occ_map.origin,
-           sonar.cone_width, sonar.max_range, config.range_table_headings, n_off, config.range_quantum)
+    key = (
+        occ_map.occupied.tobytes(),
+        occ_map.occupied.shape,
+        occ_map.resolution,
+        occ_map.origin,
+        sonar.cone_width,
+        sonar.max_range,
+        config.range_table_headings,
+        n_off,
+        config.range_quantum,
+    )
     table = _TABLE_CACHE.get(key)
     if table is None:
-        table = K.build_range_table(np.ascontiguousarray(occ_map.occupied), float(occ_map.origin[0]),
-                                    float(occ_map.origin[1]), float(occ_map.resolution),
-                                    int(config.range_table_headings),
-                                    offsets.astype(np.float64), float(sonar.max_range), float(config.range_quantum))
+        table = K.build_range_table(
+            np.ascontiguousarray(occ_map.occupied),
+            float(occ_map.origin[0]),
+            float(occ_map.origin[1]),
+            float(occ_map.resolution),
+            int(config.range_table_headings),
+            offsets.astype(np.float64),
+            float(sonar.max_range),
+            float(config.range_quantum),
+        )
         table.setflags(write=False)
         if len(_TABLE_CACHE) > 4:
             _TABLE_CACHE.clear()
@@ -304,8 +397,15 @@ def _pose_table(occ_map: OccupancyMap, sonar: SonarGeometry, config: MclConfig, 
     table = _TABLE_CACHE.get(key)
     if table is None:
         no_echo = int(math.floor(sonar.max_range / config.range_quantum + 0.5))
-        table = K.build_pose_table(np.ascontiguousarray(occ_map.occupied), sensor_table, float(occ_map.origin[0]),
-                                   float(occ_map.origin[1]), float(occ_map.resolution), sonar.mounts, no_echo)
+        table = K.build_pose_table(
+            np.ascontiguousarray(occ_map.occupied),
+            sensor_table,
+            float(occ_map.origin[0]),
+            float(occ_map.origin[1]),
+            float(occ_map.resolution),
+            sonar.mounts,
+            no_echo,
+        )
         table.setflags(write=False)
         _TABLE_CACHE[key] = table
     return table
@@ -349,8 +449,9 @@ class MonteCarloLocalization:
             nz = int(math.floor(sonar.max_range / config.range_quantum + 0.5)) + 1
             zs = np.clip(np.arange(nz) * config.range_quantum, sonar.min_range, sonar.max_range)
             self._z_star = zs
-            self._eta_hit, self._eta_short = K.beam_normalizers(zs, sonar.min_range, sonar.max_range,
-                                                                config.sigma_hit, config.lambda_short)
+            self._eta_hit, self._eta_short = K.beam_normalizers(
+                zs, sonar.min_range, sonar.max_range, config.sigma_hit, config.lambda_short
+            )
         else:
             from scipy.ndimage import distance_transform_edt
 
@@ -379,8 +480,10 @@ class MonteCarloLocalization:
         nbins = self._nbx * self._nby * self._nbt
         fi, fj = np.nonzero(free)
         fx, fy = occupancy_map.cell_to_world(fi, fj)
-        xy_bins = np.unique(np.floor((fx - self._ox) / bxy).astype(np.int64) * self._nby
-                            + np.floor((fy - self._oy) / bxy).astype(np.int64))
+        xy_bins = np.unique(
+            np.floor((fx - self._ox) / bxy).astype(np.int64) * self._nby
+            + np.floor((fy - self._oy) / bxy).astype(np.int64)
+        )
         self._free_bins = int(xy_bins.size * self._nbt)  # KLD bins that random particles can fall in
         self._labels = np.full(nbins, -1, dtype=np.int64)
         self._bin_w = np.zeros(nbins)
@@ -483,7 +586,8 @@ class MonteCarloLocalization:
         if not bool(self.map.contains(vals[0], vals[1])):
             raise LocalizationError(
                 f"initial pose: ({vals[0]:.3f}, {vals[1]:.3f}) is outside the map "
-                f"[{self._ox}, {self._ox + self.map.width}] x [{self._oy}, {self._oy + self.map.height}]")
+                f"[{self._ox}, {self._ox + self.map.width}] x [{self._oy}, {self._oy + self.map.height}]"
+            )
         c = self.config
         if cov is None:
             cov = np.diag([c.initial_cov_xx, c.initial_cov_yy, c.initial_cov_aa])
@@ -518,7 +622,8 @@ class MonteCarloLocalization:
             raise LocalizationError("sonar ranges must be numbers") from None
         if r.ndim != 1 or r.shape[0] != self.sonar.n_beams:
             raise LocalizationError(
-                f"sonar ranges: expected {self.sonar.n_beams} values (one per sonar), got shape {r.shape}")
+                f"sonar ranges: expected {self.sonar.n_beams} values (one per sonar), got shape {r.shape}"
+            )
         if not np.all(np.isfinite(r)):
             raise LocalizationError(f"sonar ranges contain NaN or inf: {r.tolist()}")
         return odom, np.ascontiguousarray(r)
@@ -559,31 +664,93 @@ class MonteCarloLocalization:
             if not moved and not force and (c.update_min_d > 0 or c.update_min_a > 0):
                 return self._estimate
             if trans > 0.0 or rot1 != 0.0 or rot2 != 0.0:
-                K.sample_motion_odometry(self._particles, self._n, rot1, trans, rot2, rn1, rn2,
-                                         c.alpha1, c.alpha2, c.alpha3, c.alpha4, self.rng, self._cos, self._sin)
+                K.sample_motion_odometry(
+                    self._particles,
+                    self._n,
+                    rot1,
+                    trans,
+                    rot2,
+                    rn1,
+                    rn2,
+                    c.alpha1,
+                    c.alpha2,
+                    c.alpha3,
+                    c.alpha4,
+                    self.rng,
+                    self._cos,
+                    self._sin,
+                )
         self._last_odom = odom
         return self._sensor_update(r)
 
     def _sensor_update(self, r: np.ndarray) -> PoseEstimate:
         c, s, n = self.config, self.sonar, self._n
         if c.sensor_model == "beam":
-            table = K.beam_loglik_table(r, self._z_star, self._eta_hit, self._eta_short, s.min_range, s.max_range,
-                                        c.z_hit, c.z_short, c.z_max, c.z_rand, c.sigma_hit, c.lambda_short)
+            table = K.beam_loglik_table(
+                r,
+                self._z_star,
+                self._eta_hit,
+                self._eta_short,
+                s.min_range,
+                s.max_range,
+                c.z_hit,
+                c.z_short,
+                c.z_max,
+                c.z_rand,
+                c.sigma_hit,
+                c.lambda_short,
+            )
             if self._pose_table is not None:
-                K.pose_beam_log_likelihoods(self._particles, n, self._free, self._pose_table, self._ox, self._oy,
-                                            self._res, table, self._loglik, self._cos, self._sin)
+                K.pose_beam_log_likelihoods(
+                    self._particles,
+                    n,
+                    self._free,
+                    self._pose_table,
+                    self._ox,
+                    self._oy,
+                    self._res,
+                    table,
+                    self._loglik,
+                    self._cos,
+                    self._sin,
+                )
             else:
-                K.beam_log_likelihoods(self._particles, n, self._free, self._table, self._ox, self._oy, self._res,
-                                       self._mounts, table, self._loglik, self._cos, self._sin)
+                K.beam_log_likelihoods(
+                    self._particles,
+                    n,
+                    self._free,
+                    self._table,
+                    self._ox,
+                    self._oy,
+                    self._res,
+                    self._mounts,
+                    table,
+                    self._loglik,
+                    self._cos,
+                    self._sin,
+                )
         else:
-            K.field_log_likelihoods(self._particles, n, self._free, self._field, self._ox, self._oy, self._res,
-                                    self._mounts, np.clip(r, s.min_range, s.max_range), s.max_range,
-                                    self._outside, self._loglik, self._cos, self._sin)
+            K.field_log_likelihoods(
+                self._particles,
+                n,
+                self._free,
+                self._field,
+                self._ox,
+                self._oy,
+                self._res,
+                self._mounts,
+                np.clip(r, s.min_range, s.max_range),
+                s.max_range,
+                self._outside,
+                self._loglik,
+                self._cos,
+                self._sin,
+            )
         n_inj = self._n_injected if self._n_injected < n else 0
         if n_inj > 0:
             # w_avg over the resampled particles only: the injected ones are a proposal, not the belief, and
             # counting them would lower w_fast and sustain the injection by itself
-            ll, w = self._loglik[:n - n_inj], self._weights[:n - n_inj]
+            ll, w = self._loglik[: n - n_inj], self._weights[: n - n_inj]
             top = float(ll.max())
             w_avg_kept = 0.0
             if top > K.IMPOSSIBLE_LOG_LIKELIHOOD * 0.5:
@@ -608,11 +775,20 @@ class MonteCarloLocalization:
         if self._w_slow > 0.0:
             w_diff = max(0.0, 1.0 - self._w_fast / (c.recovery_threshold * self._w_slow))
         if self._updates % c.resample_interval == 0 and (ess < c.resample_ess_ratio * n or w_diff > 0.0):
-            n_new = K.kld_sample_count(self._comp_w, k, c.pf_err, c.pf_z, c.min_particles, c.max_particles,
-                                       w_diff, self._free_bins)
+            n_new = K.kld_sample_count(
+                self._comp_w, k, c.pf_err, c.pf_z, c.min_particles, c.max_particles, w_diff, self._free_bins
+            )
             self._resample(n_new, w_diff)
-            estimate = PoseEstimate(estimate.x, estimate.y, estimate.theta, estimate.covariance, self._n,
-                                    estimate.converged, estimate.cluster_weight, estimate.ess)
+            estimate = PoseEstimate(
+                estimate.x,
+                estimate.y,
+                estimate.theta,
+                estimate.covariance,
+                self._n,
+                estimate.converged,
+                estimate.cluster_weight,
+                estimate.ess,
+            )
         self._estimate = estimate
         return estimate
 
@@ -637,12 +813,38 @@ class MonteCarloLocalization:
 
     def _compute_estimate(self, ess: float | None = None):
         c = self.config
-        k, cw = K.cluster_estimate(self._particles, self._weights, self._cos, self._sin, self._n, self._ox,
-                                   self._oy, c.kld_bin_xy,
-                                   c.kld_bin_theta, self._nbx, self._nby, self._nbt, self._labels, self._bin_w,
-                                   self._pbin, self._touched, self._comp_w, self._stack, self._est, self._cov)
+        k, cw = K.cluster_estimate(
+            self._particles,
+            self._weights,
+            self._cos,
+            self._sin,
+            self._n,
+            self._ox,
+            self._oy,
+            c.kld_bin_xy,
+            c.kld_bin_theta,
+            self._nbx,
+            self._nby,
+            self._nbt,
+            self._labels,
+            self._bin_w,
+            self._pbin,
+            self._touched,
+            self._comp_w,
+            self._stack,
+            self._est,
+            self._cov,
+        )
         cov = self._cov.copy()
         converged = bool(cw >= c.converged_weight and math.sqrt(max(cov[0, 0] + cov[1, 1], 0.0)) <= c.converged_radius)
-        est = PoseEstimate(float(self._est[0]), float(self._est[1]), float(self._est[2]), cov, self._n, converged,
-                           float(cw), float(self._n if ess is None else ess))
+        est = PoseEstimate(
+            float(self._est[0]),
+            float(self._est[1]),
+            float(self._est[2]),
+            cov,
+            self._n,
+            converged,
+            float(cw),
+            float(self._n if ess is None else ess),
+        )
         return est, k

@@ -222,8 +222,9 @@ def build_range_table_ref(occupied, ox, oy, res, n_headings, cone_offsets, max_r
             if occupied[i, j]:
                 continue
             x, y = ox + (j + 0.5) * res, oy + (i + 0.5) * res
-            r = cast_rays_ref(occupied, ox, oy, res, np.full(angles.size, x), np.full(angles.size, y), angles,
-                              max_range)
+            r = cast_rays_ref(
+                occupied, ox, oy, res, np.full(angles.size, x), np.full(angles.size, y), angles, max_range
+            )
             table[i, j] = np.floor(r.reshape(n_headings, offs.size).min(axis=1) / quantum + 0.5).astype(np.uint16)
     return table
 
@@ -295,17 +296,23 @@ def _cos_sin_small(e):
     """cos(e), sin(e): Taylor series for |e| < 0.5 (error < 1e-13), math.cos/sin otherwise."""
     if -0.5 < e < 0.5:
         e2 = e * e
-        c = 1.0 - e2 / 2.0 * (1.0 - e2 / 12.0 * (1.0 - e2 / 30.0 * (1.0 - e2 / 56.0 * (1.0 - e2 / 90.0 * (
-            1.0 - e2 / 132.0)))))
-        s = e * (1.0 - e2 / 6.0 * (1.0 - e2 / 20.0 * (1.0 - e2 / 42.0 * (1.0 - e2 / 72.0 * (1.0 - e2 / 110.0 * (
-            1.0 - e2 / 156.0))))))
+        c = 1.0 - e2 / 2.0 * (
+            1.0 - e2 / 12.0 * (1.0 - e2 / 30.0 * (1.0 - e2 / 56.0 * (1.0 - e2 / 90.0 * (1.0 - e2 / 132.0))))
+        )
+        s = e * (
+            1.0
+            - e2
+            / 6.0
+            * (1.0 - e2 / 20.0 * (1.0 - e2 / 42.0 * (1.0 - e2 / 72.0 * (1.0 - e2 / 110.0 * (1.0 - e2 / 156.0)))))
+        )
         return c, s
     return math.cos(e), math.sin(e)
 
 
 @njit(cache=True)
-def sample_motion_odometry(particles, n, rot1, trans, rot2, rot1_noise, rot2_noise, a1, a2, a3, a4, rng, cos_th,
-                           sin_th):
+def sample_motion_odometry(
+    particles, n, rot1, trans, rot2, rot1_noise, rot2_noise, a1, a2, a3, a4, rng, cos_th, sin_th
+):
     """Sample odometry motion model, in place (Probabilistic Robotics, Table 5.6; nav2_amcl DifferentialMotionModel).
 
     Standard deviations: ``rot1``: sqrt(a1 rot1^2 + a2 trans^2), ``trans``: sqrt(a3 trans^2 + a4 (rot1^2 +
@@ -392,8 +399,9 @@ def beam_normalizers(z_star, min_range, max_range, sigma_hit, lambda_short):
 
 
 @njit(cache=True)
-def beam_model_likelihood(z, z_star, eta_hit, eta_short, min_range, max_range, z_hit, z_short, z_max, z_rand,
-                          sigma_hit, lambda_short):
+def beam_model_likelihood(
+    z, z_star, eta_hit, eta_short, min_range, max_range, z_hit, z_short, z_max, z_rand, sigma_hit, lambda_short
+):
     """p(z | z*) of the beam model: hit/short/max/rand mixture (Probabilistic Robotics, Eq. 6.12, Table 6.1).
 
     ``z`` is a measured range already clipped to [min_range, max_range]; a reading at ``max_range`` ("no echo")
@@ -411,8 +419,9 @@ def beam_model_likelihood(z, z_star, eta_hit, eta_short, min_range, max_range, z
 
 
 @njit(cache=True)
-def beam_loglik_table(ranges, z_star, eta_hit, eta_short, min_range, max_range, z_hit, z_short, z_max, z_rand,
-                      sigma_hit, lambda_short):
+def beam_loglik_table(
+    ranges, z_star, eta_hit, eta_short, min_range, max_range, z_hit, z_short, z_max, z_rand, sigma_hit, lambda_short
+):
     """Log-likelihood log p(z_k | z*_b) for every beam k and every quantized expected range b (one row per beam).
 
     Same values as :func:`beam_model_likelihood` per entry, with the per-reading terms hoisted out of the loop
@@ -440,8 +449,7 @@ def beam_loglik_table(ranges, z_star, eta_hit, eta_short, min_range, max_range, 
     return out
 
 
-def beam_loglik_table_ref(ranges, z_star, min_range, max_range, z_hit, z_short, z_max, z_rand, sigma_hit,
-                          lambda_short):
+def beam_loglik_table_ref(ranges, z_star, min_range, max_range, z_hit, z_short, z_max, z_rand, sigma_hit, lambda_short):
     """Reference for :func:`beam_normalizers` + :func:`beam_loglik_table` (numpy/scipy, vectorised)."""
     from scipy.stats import expon, norm
 
@@ -578,8 +586,9 @@ def beam_log_likelihoods_ref(particles, n, robot_free, table, ox, oy, res, mount
 # Likelihood-field sensor model
 # --------------------------------------------------------------------------------------------------------
 @njit(cache=True)
-def field_log_likelihoods(particles, n, robot_free, field_loglik, ox, oy, res, mounts, ranges, max_range,
-                          outside_loglik, out, cos_th, sin_th):
+def field_log_likelihoods(
+    particles, n, robot_free, field_loglik, ox, oy, res, mounts, ranges, max_range, outside_loglik, out, cos_th, sin_th
+):
     """Likelihood-field model along each beam axis (Probabilistic Robotics, Table 6.3; nav2 likelihood_field).
 
     ``field_loglik[i, j]`` = log(z_hit exp(-d^2 / 2 sigma^2) + z_rand / z_max) with ``d`` the distance from the
@@ -620,8 +629,9 @@ def field_log_likelihoods(particles, n, robot_free, field_loglik, ox, oy, res, m
     return out
 
 
-def field_log_likelihoods_ref(particles, n, robot_free, field_loglik, ox, oy, res, mounts, ranges, max_range,
-                              outside_loglik):
+def field_log_likelihoods_ref(
+    particles, n, robot_free, field_loglik, ox, oy, res, mounts, ranges, max_range, outside_loglik
+):
     """Reference for :func:`field_log_likelihoods` (numpy, vectorised)."""
     rows, cols = field_loglik.shape
     p = particles[:n]
@@ -789,8 +799,28 @@ def kld_sample_count_ref(bin_w, pf_err, pf_z, min_particles, max_particles, w_ra
 # Binning, main cluster and pose estimate
 # --------------------------------------------------------------------------------------------------------
 @njit(cache=True)
-def cluster_estimate(particles, weights, cos_th, sin_th, n, ox, oy, bin_xy, bin_th, nbx, nby, nbt, labels,
-                     bin_w_dense, particle_bin, touched, comp_w, stack, est, cov):
+def cluster_estimate(
+    particles,
+    weights,
+    cos_th,
+    sin_th,
+    n,
+    ox,
+    oy,
+    bin_xy,
+    bin_th,
+    nbx,
+    nby,
+    nbt,
+    labels,
+    bin_w_dense,
+    particle_bin,
+    touched,
+    comp_w,
+    stack,
+    est,
+    cov,
+):
     """Bin the weighted particles, find the heaviest connected cluster, and its weighted mean and covariance.
 
     Bins are ``bin_xy`` x ``bin_xy`` x ``bin_th`` (nav2_amcl's kd-tree uses 0.5 m, 0.5 m, 10 deg); clusters are

@@ -4,9 +4,10 @@ Subscribes ``odom`` (nav_msgs/Odometry) and ``sonar`` (haql_msgs/SonarArray), ma
 with the stamp of the last processed one is a repeat and is skipped); the map
 comes from the ``map`` topic (transient local) or the ``map_yaml`` parameter. Publishes ``mcl_pose``
 (geometry_msgs/PoseWithCovarianceStamped, one per sensor update, stamped with the sensor stamp) and
-``particle_cloud`` (geometry_msgs/PoseArray, every ``particle_cloud_every`` updates) and, with ``tf_broadcast`` (default true, as
-nav2_amcl), ``/tf`` ``map -> odom`` with every estimate (the estimate composed with the odometry of the same stamp)
-and ``/tf_static`` ``base_link -> sonar_k`` from the sonar mounts of the first SonarArray (:mod:`haql_ros.tf`). Services
+``particle_cloud`` (geometry_msgs/PoseArray, every ``particle_cloud_every`` updates) and, with ``tf_broadcast``
+(default true, as nav2_amcl), ``/tf`` ``map -> odom`` with every estimate (the estimate composed with the odometry
+of the same stamp) and ``/tf_static`` ``base_link -> sonar_k`` from the sonar mounts of the first SonarArray
+(:mod:`haql_ros.tf`). Services
 ``reinitialize_global_localization`` and ``request_nomotion_update`` (std_srvs/Empty) and ``set_initial_pose``
 (haql_msgs/SetInitialPose: ``global_localization`` or a pose with covariance); topic ``initialpose``
 (geometry_msgs/PoseWithCovarianceStamped) as in nav2. Parameters = the fields of
@@ -45,20 +46,33 @@ P2DX_MOUNT_XY = [float(v) for v in SONAR_MOUNTS[:, :2].ravel()]
 
 NODE_PARAMETERS = {
     "map_yaml": Param("", "map_server yaml of the map; empty = take the map from the 'map' topic (transient local)"),
-    "sonar_mount_xy": Param(P2DX_MOUNT_XY, "x0, y0, x1, y1, ... position of each sonar in base_link (m), in the "
-                            "order of SonarArray.ranges, used when a SonarArray carries no mount_x/mount_y; beam "
-                            "angles, cone width and range limits come from the messages"),
+    "sonar_mount_xy": Param(
+        P2DX_MOUNT_XY,
+        "x0, y0, x1, y1, ... position of each sonar in base_link (m), in the "
+        "order of SonarArray.ranges, used when a SonarArray carries no mount_x/mount_y; beam "
+        "angles, cone width and range limits come from the messages",
+    ),
     "global_frame_id": Param("map", "frame_id of mcl_pose and particle_cloud"),
     "particle_cloud_every": Param(5, "publish particle_cloud every this many sensor updates (0 = never)", 0, 10**9),
-    "initial_pose": Param([0.0], "[x, y, theta] to start from set_initial_pose with the initial_cov_* variances "
-                          "(must lie in a free cell of the map); anything else starts from global localization"),
+    "initial_pose": Param(
+        [0.0],
+        "[x, y, theta] to start from set_initial_pose with the initial_cov_* variances "
+        "(must lie in a free cell of the map); anything else starts from global localization",
+    ),
     "max_pending": Param(50, "unmatched odom/sonar messages kept while waiting for their partner", 1, 10**6),
-    "tf_broadcast": Param(True, "publish map -> odom on /tf with every estimate and base_link -> sonar_k on "
-                          "/tf_static (nav2_amcl's tf_broadcast)"),
+    "tf_broadcast": Param(
+        True,
+        "publish map -> odom on /tf with every estimate and base_link -> sonar_k on "
+        "/tf_static (nav2_amcl's tf_broadcast)",
+    ),
     "odom_frame_id": Param("odom", "frame of the odometry (the child of map -> odom)"),
     "base_frame_id": Param("base_link", "robot frame (the parent of the sonar frames)"),
-    "robot_radius": Param(0.25, "m; a map_yaml map must have a free spot this far from every wall (the robot fits "
-                          "somewhere); 0 = no check", 0.0, 10.0),
+    "robot_radius": Param(
+        0.25,
+        "m; a map_yaml map must have a free spot this far from every wall (the robot fits somewhere); 0 = no check",
+        0.0,
+        10.0,
+    ),
 }
 
 
@@ -73,8 +87,10 @@ def check_map(occupancy_map, radius: float) -> None:
         padded = np.pad(free, 1, constant_values=False)  # outside the map counts as a wall
         clearance = distance_transform_edt(padded)[1:-1, 1:-1] * float(occupancy_map.resolution)
         if clearance.max() < radius:
-            raise UsageError(f"{occupancy_map.source}: the robot (radius {radius:g} m) fits nowhere: the widest free "
-                             f"spot is {clearance.max():.2f} m from a wall")
+            raise UsageError(
+                f"{occupancy_map.source}: the robot (radius {radius:g} m) fits nowhere: the widest free "
+                f"spot is {clearance.max():.2f} m from a wall"
+            )
 
 
 class MclNode(ConfigNode):
@@ -107,8 +123,10 @@ class MclNode(ConfigNode):
                 raise UsageError(str(exc)) from None
             check_map(self._map, float(p["robot_radius"]))
             if self._initial_pose is not None and not self._pose_is_free(*self._initial_pose[:2]):
-                raise UsageError(f"parameter initial_pose: ({self._initial_pose[0]:g}, {self._initial_pose[1]:g}) is "
-                                 f"outside the free space of {p['map_yaml']}")
+                raise UsageError(
+                    f"parameter initial_pose: ({self._initial_pose[0]:g}, {self._initial_pose[1]:g}) is "
+                    f"outside the free space of {p['map_yaml']}"
+                )
         elif self._initial_pose is not None and not all(math.isfinite(v) for v in self._initial_pose):
             raise UsageError("parameter initial_pose: must be finite")
         self.mcl: MonteCarloLocalization | None = None
@@ -134,8 +152,10 @@ class MclNode(ConfigNode):
         self.create_service(Empty, "request_nomotion_update", self._on_nomotion)
         self.create_service(SetInitialPose, "set_initial_pose", self._on_set_initial_pose)
         src = p["map_yaml"] or "the 'map' topic"
-        self.get_logger().info(f"mcl ready: map from {src}, {self.config.max_particles} particles max, "
-                               f"sensor_model={self.config.sensor_model}, seed={self.config.seed}")
+        self.get_logger().info(
+            f"mcl ready: map from {src}, {self.config.max_particles} particles max, "
+            f"sensor_model={self.config.sensor_model}, seed={self.config.seed}"
+        )
 
     def _pose_is_free(self, x: float, y: float) -> bool:
         """True when ``(x, y)`` lies in a free cell of the map."""
@@ -186,7 +206,7 @@ class MclNode(ConfigNode):
         for buf in (self._odom, self._sonar):
             while len(buf) > self._max_pending:
                 buf.popitem(last=False)
-        self._waiting = self._waiting[-self._max_pending:]
+        self._waiting = self._waiting[-self._max_pending :]
         self._drain()
 
     def _drain(self) -> None:
@@ -197,8 +217,15 @@ class MclNode(ConfigNode):
             self._process(stamp, odom, sonar)
 
     def _ensure_filter(self, sonar: SonarArray) -> bool:
-        key = (bytes(sonar.beam_angles), bytes(sonar.mount_x), bytes(sonar.mount_y), sonar.cone_width,
-               sonar.min_range, sonar.max_range, len(sonar.ranges))
+        key = (
+            bytes(sonar.beam_angles),
+            bytes(sonar.mount_x),
+            bytes(sonar.mount_y),
+            sonar.cone_width,
+            sonar.min_range,
+            sonar.max_range,
+            len(sonar.ranges),
+        )
         if self.mcl is not None and key == self._geometry_key:
             return True  # the same sonar description as the last message (the usual case): nothing to check
         try:
@@ -206,12 +233,17 @@ class MclNode(ConfigNode):
         except LocalizationError as exc:
             self.get_logger().error(f"{exc}; message ignored")
             return False
-        if self.mcl is not None and self._geometry is not None and (
+        if (
+            self.mcl is not None
+            and self._geometry is not None
+            and (
                 geometry.mounts.shape == self._geometry.mounts.shape
                 and np.allclose(geometry.mounts, self._geometry.mounts, atol=1e-6)
                 and math.isclose(geometry.cone_width, self._geometry.cone_width, abs_tol=1e-6)
                 and math.isclose(geometry.max_range, self._geometry.max_range, abs_tol=1e-6)
-                and math.isclose(geometry.min_range, self._geometry.min_range, abs_tol=1e-6)):
+                and math.isclose(geometry.min_range, self._geometry.min_range, abs_tol=1e-6)
+            )
+        ):
             self._geometry_key = key
             return True
         if self.mcl is not None:
@@ -227,11 +259,16 @@ class MclNode(ConfigNode):
         self._geometry = geometry
         self._geometry_key = key
         if self._tf:  # one message with every sonar frame, as tf2_ros's StaticTransformBroadcaster sends it
-            self.pub_tf_static.publish(tf.tf_message(
-                tf.transform(self._base_frame, tf.sonar_frame(k), (m[0], m[1], m[2]), sonar.header.stamp)
-                for k, m in enumerate(geometry.mounts.tolist())))
-        self.get_logger().info(f"filter built: {self._map.cols} x {self._map.rows} cells, "
-                               f"{geometry.n_beams} sonars, cone {math.degrees(geometry.cone_width):.1f} deg")
+            self.pub_tf_static.publish(
+                tf.tf_message(
+                    tf.transform(self._base_frame, tf.sonar_frame(k), (m[0], m[1], m[2]), sonar.header.stamp)
+                    for k, m in enumerate(geometry.mounts.tolist())
+                )
+            )
+        self.get_logger().info(
+            f"filter built: {self._map.cols} x {self._map.rows} cells, "
+            f"{geometry.n_beams} sonars, cone {math.degrees(geometry.cone_width):.1f} deg"
+        )
         return True
 
     def _process(self, stamp: int, odom, sonar: SonarArray) -> None:
@@ -252,9 +289,15 @@ class MclNode(ConfigNode):
         t = conv.stamp_from_ns(stamp)
         self.pub_pose.publish(conv.estimate_to_msg(est, t, self._frame))
         if self._tf and self._last is not None:  # map -> odom from the estimate and the odometry of this stamp
-            self.pub_tf.publish(tf.tf_message([tf.transform(self._frame, self._odom_frame,
-                                                            tf.map_to_odom((est.x, est.y, est.theta), self._last[1]),
-                                                            t)]))
+            self.pub_tf.publish(
+                tf.tf_message(
+                    [
+                        tf.transform(
+                            self._frame, self._odom_frame, tf.map_to_odom((est.x, est.y, est.theta), self._last[1]), t
+                        )
+                    ]
+                )
+            )
         self._updates += 1
         if self._cloud_every > 0 and self._updates % self._cloud_every == 0:
             self.pub_cloud.publish(conv.particles_to_cdr(self.mcl.particles, stamp, self._frame))

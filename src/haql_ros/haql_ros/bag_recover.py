@@ -82,8 +82,11 @@ def recover(src: Path, dst: Path) -> RecoveredBag:
     channel_ids = {}
     for old, ch in bag.channels.items():
         channel_ids[old] = writer.register_channel(
-            topic=ch.topic, message_encoding=ch.message_encoding,
-            schema_id=schema_ids.get(ch.schema_id, 0), metadata=dict(ch.metadata))
+            topic=ch.topic,
+            message_encoding=ch.message_encoding,
+            schema_id=schema_ids.get(ch.schema_id, 0),
+            metadata=dict(ch.metadata),
+        )
     kept = 0
     for m in bag.messages:
         if m.channel_id in channel_ids:
@@ -126,8 +129,10 @@ def main(argv: Optional[List[str]] = None) -> int:
         print(f"haql-bag-recover: error: {exc}", file=sys.stderr)
         return 2
     state = "file was complete" if bag.complete else f"stopped at the cut-off tail ({bag.stopped_reason})"
-    print(f"{src}: {len(bag.messages)} messages on {len(bag.channels)} channels in {bag.chunks} intact "
-          f"chunks; {state}; wrote {dst}")
+    print(
+        f"{src}: {len(bag.messages)} messages on {len(bag.channels)} channels in {bag.chunks} intact "
+        f"chunks; {state}; wrote {dst}"
+    )
     return 0
 
 

@@ -19,8 +19,9 @@ class GraphTimeout(TimeoutError):
     """A graph condition (matched endpoints, topic, service) did not hold within the timeout."""
 
 
-def wait_until(condition: Callable[[], bool], executor: Executor, timeout_sec: float, what: str,
-               slice_sec: float = 0.02) -> None:
+def wait_until(
+    condition: Callable[[], bool], executor: Executor, timeout_sec: float, what: str, slice_sec: float = 0.02
+) -> None:
     """Spin ``executor`` in short slices until ``condition()`` is true.
 
     Raises:
@@ -34,15 +35,23 @@ def wait_until(condition: Callable[[], bool], executor: Executor, timeout_sec: f
         executor.spin_once(timeout_sec=min(remaining, slice_sec))
 
 
-def wait_for_subscribers(publisher: Publisher, executor: Executor, count: int = 1,
-                         timeout_sec: float = 10.0) -> None:
+def wait_for_subscribers(publisher: Publisher, executor: Executor, count: int = 1, timeout_sec: float = 10.0) -> None:
     """Wait until ``publisher`` is matched with at least ``count`` subscriptions."""
-    wait_until(lambda: publisher.get_subscription_count() >= count, executor, timeout_sec,
-               f"{count} subscription(s) on {publisher.topic_name}")
+    wait_until(
+        lambda: publisher.get_subscription_count() >= count,
+        executor,
+        timeout_sec,
+        f"{count} subscription(s) on {publisher.topic_name}",
+    )
 
 
-def wait_for_publishers(subscription: Subscription, executor: Executor, count: int = 1,
-                        timeout_sec: float = 10.0) -> None:
+def wait_for_publishers(
+    subscription: Subscription, executor: Executor, count: int = 1, timeout_sec: float = 10.0
+) -> None:
     """Wait until ``subscription`` is matched with at least ``count`` publishers."""
-    wait_until(lambda: subscription.get_publisher_count() >= count, executor, timeout_sec,
-               f"{count} publisher(s) on {subscription.topic_name}")
+    wait_until(
+        lambda: subscription.get_publisher_count() >= count,
+        executor,
+        timeout_sec,
+        f"{count} publisher(s) on {subscription.topic_name}",
+    )

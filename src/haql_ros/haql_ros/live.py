@@ -53,8 +53,9 @@ def live_parameters() -> dict:
         "host": Param("127.0.0.1", "address to listen on (localhost only by default)"),
         "topics": Param([""], "topics to serve; empty = every discovered topic"),
         "exclude": Param("", "regex (full match) of topic names not to serve in all-topics mode"),
-        "topic_timeout": Param(10.0, "s a topic named in `topics` may take to appear before it is refused",
-                               0.0, 3600.0, lo_open=True),
+        "topic_timeout": Param(
+            10.0, "s a topic named in `topics` may take to appear before it is refused", 0.0, 3600.0, lo_open=True
+        ),
         "batch_period": Param(0.02, "s between passes that take every queued message", 0.001, 1.0),
         "discovery_period": Param(0.5, "s between graph scans for new topics", 0.01, 60.0),
         "qos_depth": Param(100, "subscription queue depth per topic", 1, 100_000),
@@ -109,17 +110,25 @@ class LiveView(ConfigNode):
         self.listener = _listener_class()()
         host, port = str(p["host"]), int(p["port"])
         try:
-            self.server = foxglove.start_server(name="haql", host=host, port=port, context=self.fg_context,
-                                                server_listener=self.listener,
-                                                supported_encodings=["cdr"])
+            self.server = foxglove.start_server(
+                name="haql",
+                host=host,
+                port=port,
+                context=self.fg_context,
+                server_listener=self.listener,
+                supported_encodings=["cdr"],
+            )
         except RuntimeError as exc:
             why = str(exc).split(": ", 1)[-1]
-            raise UsageError(f"parameter port: cannot serve on {host}:{port} ({why}); another live view or "
-                             "Foxglove bridge may hold it: choose another port (-p port:=N, haql-launch "
-                             "--live-port N)") from None
+            raise UsageError(
+                f"parameter port: cannot serve on {host}:{port} ({why}); another live view or "
+                "Foxglove bridge may hold it: choose another port (-p port:=N, haql-launch "
+                "--live-port N)"
+            ) from None
         self.port = int(self.server.port)
-        self.intake = rclpy.create_node(f"{self.get_name()}_intake", context=self.context,
-                                        start_parameter_services=False)
+        self.intake = rclpy.create_node(
+            f"{self.get_name()}_intake", context=self.context, start_parameter_services=False
+        )
         self.channels: Dict[str, object] = {}
         self.types: Dict[str, tuple] = {}  # topic -> (message class, subscription QoS)
         self.subs: Dict[str, object] = {}
@@ -129,8 +138,11 @@ class LiveView(ConfigNode):
         steady = Clock(clock_type=ClockType.STEADY_TIME)
         self.create_timer(float(p["discovery_period"]), self._scan, clock=steady)
         self.create_timer(float(p["batch_period"]), self._forward, clock=steady)
-        print(f"live: Foxglove WebSocket server on ws://{host}:{self.port} "
-              f"({'topics ' + ', '.join(self.wanted) if self.wanted else 'every topic'})", flush=True)
+        print(
+            f"live: Foxglove WebSocket server on ws://{host}:{self.port} "
+            f"({'topics ' + ', '.join(self.wanted) if self.wanted else 'every topic'})",
+            flush=True,
+        )
         self._scan()
 
     # -- discovery ------------------------------------------------------------------------------
@@ -149,8 +161,10 @@ class LiveView(ConfigNode):
         missing = [t for t in self.wanted if t not in self.channels and t not in self._skipped]
         if missing and time.monotonic() - self._t0 > self.topic_timeout:
             known = sorted(t for t, _ in self.get_topic_names_and_types())
-            raise UsageError(f"parameter topics: no such topic on the graph after {self.topic_timeout:g} s: "
-                             f"{', '.join(missing)} (topics: {', '.join(known) or 'none'})")
+            raise UsageError(
+                f"parameter topics: no such topic on the graph after {self.topic_timeout:g} s: "
+                f"{', '.join(missing)} (topics: {', '.join(known) or 'none'})"
+            )
 
     def _serve(self, topic: str, type_name: str, publishers) -> None:
         try:
@@ -161,8 +175,7 @@ class LiveView(ConfigNode):
             print(f"live: not serving {topic} [{type_name}]: {exc}", flush=True)
             return
         schema = self._fg.Schema(name=type_name, encoding=encoding, data=text.encode())
-        self.channels[topic] = self._fg.Channel(topic, schema=schema, message_encoding="cdr",
-                                              context=self.fg_context)
+        self.channels[topic] = self._fg.Channel(topic, schema=schema, message_encoding="cdr", context=self.fg_context)
         offered = [e.qos_profile for e in publishers]
         self.types[topic] = (msg_type, adapt_request_to_offers(offered, depth=self.qos_depth))
         print(f"live: serving {topic} [{type_name}]", flush=True)  # stdout: stderr is for the one error line

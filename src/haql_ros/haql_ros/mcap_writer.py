@@ -89,8 +89,13 @@ class Ros2McapWriter:
         FileExistsError: ``path`` exists and ``overwrite`` is False.
     """
 
-    def __init__(self, path: Union[str, Path], chunk_size: int = DEFAULT_CHUNK_SIZE,
-                 compression: str = "zstd", overwrite: bool = False) -> None:
+    def __init__(
+        self,
+        path: Union[str, Path],
+        chunk_size: int = DEFAULT_CHUNK_SIZE,
+        compression: str = "zstd",
+        overwrite: bool = False,
+    ) -> None:
         if compression not in _COMPRESSION:
             raise ValueError(f"compression must be one of {sorted(_COMPRESSION)}, got {compression!r}")
         if chunk_size < 1:
@@ -111,8 +116,9 @@ class Ros2McapWriter:
         self.end_time: Optional[int] = None
         self._closed = False
 
-    def add_topic(self, topic: str, type_name: str, offered_qos_profiles: str = "[]",
-                  type_hash: str = "") -> TopicRecord:
+    def add_topic(
+        self, topic: str, type_name: str, offered_qos_profiles: str = "[]", type_hash: str = ""
+    ) -> TopicRecord:
         """Register a topic (its schema on first use of the type) and return its record.
 
         Raises:
@@ -123,19 +129,23 @@ class Ros2McapWriter:
         if type_name not in self._schemas:
             encoding, text = full_definition(type_name)
             self._schemas[type_name] = self._writer.register_schema(
-                name=type_name, encoding=encoding, data=text.encode("utf-8"))
+                name=type_name, encoding=encoding, data=text.encode("utf-8")
+            )
         channel_id = self._writer.register_channel(
-            topic=topic, message_encoding="cdr", schema_id=self._schemas[type_name],
-            metadata={"offered_qos_profiles": offered_qos_profiles, "topic_type_hash": type_hash})
+            topic=topic,
+            message_encoding="cdr",
+            schema_id=self._schemas[type_name],
+            metadata={"offered_qos_profiles": offered_qos_profiles, "topic_type_hash": type_hash},
+        )
         record = TopicRecord(topic, type_name, channel_id, offered_qos_profiles, type_hash)
         self.topics[topic] = record
         return record
 
-    def write(self, record: TopicRecord, data: bytes, log_time: int, publish_time: int,
-              sequence: int = 0) -> None:
+    def write(self, record: TopicRecord, data: bytes, log_time: int, publish_time: int, sequence: int = 0) -> None:
         """Append one serialized (CDR) message; times in nanoseconds."""
-        self._writer.add_message(channel_id=record.channel_id, log_time=log_time, data=data,
-                                 publish_time=publish_time, sequence=sequence)
+        self._writer.add_message(
+            channel_id=record.channel_id, log_time=log_time, data=data, publish_time=publish_time, sequence=sequence
+        )
         record.message_count += 1
         self.message_count += 1
         if self.start_time is None or log_time < self.start_time:
@@ -152,22 +162,42 @@ class Ros2McapWriter:
         """The ``rosbag2`` metadata record text (rosbag2 BagMetadata, version 9)."""
         start = self.start_time or 0
         duration = (self.end_time or start) - start
-        topics = [{
-            "topic_metadata": {
-                "name": t.name, "type": t.type, "serialization_format": "cdr",
-                "offered_qos_profiles": t.offered_qos_profiles, "type_description_hash": t.type_hash},
-            "message_count": t.message_count} for t in self.topics.values()]
-        info = {"rosbag2_bagfile_information": {
-            "version": 9, "storage_identifier": "mcap",
-            "duration": {"nanoseconds": duration},
-            "starting_time": {"nanoseconds_since_epoch": start},
-            "message_count": self.message_count,
-            "topics_with_message_count": topics,
-            "compression_format": "", "compression_mode": "",
-            "relative_file_paths": [self.path.name],
-            "files": [{"path": self.path.name, "starting_time": {"nanoseconds_since_epoch": start},
-                       "duration": {"nanoseconds": duration}, "message_count": self.message_count}],
-            "custom_data": {}, "ros_distro": os.environ.get("ROS_DISTRO", "jazzy")}}
+        topics = [
+            {
+                "topic_metadata": {
+                    "name": t.name,
+                    "type": t.type,
+                    "serialization_format": "cdr",
+                    "offered_qos_profiles": t.offered_qos_profiles,
+                    "type_description_hash": t.type_hash,
+                },
+                "message_count": t.message_count,
+            }
+            for t in self.topics.values()
+        ]
+        info = {
+            "rosbag2_bagfile_information": {
+                "version": 9,
+                "storage_identifier": "mcap",
+                "duration": {"nanoseconds": duration},
+                "starting_time": {"nanoseconds_since_epoch": start},
+                "message_count": self.message_count,
+                "topics_with_message_count": topics,
+                "compression_format": "",
+                "compression_mode": "",
+                "relative_file_paths": [self.path.name],
+                "files": [
+                    {
+                        "path": self.path.name,
+                        "starting_time": {"nanoseconds_since_epoch": start},
+                        "duration": {"nanoseconds": duration},
+                        "message_count": self.message_count,
+                    }
+                ],
+                "custom_data": {},
+                "ros_distro": os.environ.get("ROS_DISTRO", "jazzy"),
+            }
+        }
         return yaml.safe_dump(info, sort_keys=False)
 
     def close(self) -> None:
@@ -190,8 +220,9 @@ class Ros2McapWriter:
         try:
             os.link(self.part, self.path)  # atomic and never replaces: fails if the name was taken meanwhile
         except FileExistsError:
-            raise FileExistsError(errno.EEXIST, f"appeared while recording; the recording is kept as {self.part}",
-                                  str(self.path)) from None
+            raise FileExistsError(
+                errno.EEXIST, f"appeared while recording; the recording is kept as {self.part}", str(self.path)
+            ) from None
         except OSError:  # a file system without hard links: rename if the name is still free
             if self.path.exists():
                 raise

@@ -21,8 +21,24 @@ DELIMITER = "=" * 80 + "\n"
 MAX_DEPTH = 50
 _MSG_FIELD_TYPE = re.compile(r"(?:^|\n)\s*([a-zA-Z0-9_/]+)(?:\[[^\]]*\])?\s+")
 _IDL_INCLUDE = re.compile(r"(?:^|\n)#include\s+(?:\"|<)([a-zA-Z0-9_/]+)\.idl(?:\"|>)")
-_PRIMITIVES = frozenset({"bool", "byte", "char", "float32", "float64", "int8", "uint8", "int16", "uint16",
-                         "int32", "uint32", "int64", "uint64", "string"})
+_PRIMITIVES = frozenset(
+    {
+        "bool",
+        "byte",
+        "char",
+        "float32",
+        "float64",
+        "int8",
+        "uint8",
+        "int16",
+        "uint16",
+        "int32",
+        "uint32",
+        "int64",
+        "uint64",
+        "string",
+    }
+)
 _NAME = r"[a-zA-Z][a-zA-Z0-9_]*"
 _TWO = re.compile(rf"^({_NAME})/({_NAME})$")
 _THREE = re.compile(rf"^({_NAME})/({_NAME})/({_NAME})$")

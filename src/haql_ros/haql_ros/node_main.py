@@ -205,8 +205,9 @@ def run_node(
     return code
 
 
-def main_wrapper(node_factory: Callable[[], Node], name: Optional[str] = None,
-                 loop: bool = False) -> Callable[..., int]:
+def main_wrapper(
+    node_factory: Callable[[], Node], name: Optional[str] = None, loop: bool = False
+) -> Callable[..., int]:
     """Return a console-script ``main(args=None)`` that exits with ``run_node``'s code."""
 
     def main(args: Optional[Sequence[str]] = None) -> int:

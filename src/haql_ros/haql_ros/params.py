@@ -43,8 +43,13 @@ class ConfigNode(Node):
         except (ParameterException, TypeError, ValueError) as exc:  # e.g. -p topics:=[] (a value without a type)
             raise UsageError(f"parameter: {str(exc).splitlines()[0]}") from None
 
-_ARRAY_TYPES = {float: ParameterType.PARAMETER_DOUBLE_ARRAY, str: ParameterType.PARAMETER_STRING_ARRAY,
-                int: ParameterType.PARAMETER_INTEGER_ARRAY, bool: ParameterType.PARAMETER_BOOL_ARRAY}
+
+_ARRAY_TYPES = {
+    float: ParameterType.PARAMETER_DOUBLE_ARRAY,
+    str: ParameterType.PARAMETER_STRING_ARRAY,
+    int: ParameterType.PARAMETER_INTEGER_ARRAY,
+    bool: ParameterType.PARAMETER_BOOL_ARRAY,
+}
 
 
 def descriptor(name: str, p: Param) -> ParameterDescriptor:

@@ -41,22 +41,40 @@ def use_dds_profiles() -> None:
 
 RELIABLE = QoSProfile(depth=10, reliability=ReliabilityPolicy.RELIABLE, durability=DurabilityPolicy.VOLATILE)
 SENSOR = QoSProfile(depth=5, reliability=ReliabilityPolicy.BEST_EFFORT, durability=DurabilityPolicy.VOLATILE)
-LATCHED = QoSProfile(depth=1, reliability=ReliabilityPolicy.RELIABLE,
-                     durability=DurabilityPolicy.TRANSIENT_LOCAL)
-LOSSLESS = QoSProfile(depth=1, history=HistoryPolicy.KEEP_ALL, reliability=ReliabilityPolicy.RELIABLE,
-                      durability=DurabilityPolicy.VOLATILE)
+LATCHED = QoSProfile(depth=1, reliability=ReliabilityPolicy.RELIABLE, durability=DurabilityPolicy.TRANSIENT_LOCAL)
+LOSSLESS = QoSProfile(
+    depth=1,
+    history=HistoryPolicy.KEEP_ALL,
+    reliability=ReliabilityPolicy.RELIABLE,
+    durability=DurabilityPolicy.VOLATILE,
+)
 
 # rmw_qos_*_policy_to_str names (rmw/qos_string_conversions.c); UNKNOWN -> "unknown" as in rosbag2.
-_HISTORY = {HistoryPolicy.SYSTEM_DEFAULT: "system_default", HistoryPolicy.KEEP_LAST: "keep_last",
-            HistoryPolicy.KEEP_ALL: "keep_all"}
-_RELIABILITY = {ReliabilityPolicy.SYSTEM_DEFAULT: "system_default", ReliabilityPolicy.RELIABLE: "reliable",
-                ReliabilityPolicy.BEST_EFFORT: "best_effort"}
-_DURABILITY = {DurabilityPolicy.SYSTEM_DEFAULT: "system_default", DurabilityPolicy.VOLATILE: "volatile",
-               DurabilityPolicy.TRANSIENT_LOCAL: "transient_local"}
-_LIVELINESS = {LivelinessPolicy.SYSTEM_DEFAULT: "system_default", LivelinessPolicy.AUTOMATIC: "automatic",
-               LivelinessPolicy.MANUAL_BY_TOPIC: "manual_by_topic"}
-for _table, _enum in ((_RELIABILITY, ReliabilityPolicy), (_DURABILITY, DurabilityPolicy),
-                      (_LIVELINESS, LivelinessPolicy)):
+_HISTORY = {
+    HistoryPolicy.SYSTEM_DEFAULT: "system_default",
+    HistoryPolicy.KEEP_LAST: "keep_last",
+    HistoryPolicy.KEEP_ALL: "keep_all",
+}
+_RELIABILITY = {
+    ReliabilityPolicy.SYSTEM_DEFAULT: "system_default",
+    ReliabilityPolicy.RELIABLE: "reliable",
+    ReliabilityPolicy.BEST_EFFORT: "best_effort",
+}
+_DURABILITY = {
+    DurabilityPolicy.SYSTEM_DEFAULT: "system_default",
+    DurabilityPolicy.VOLATILE: "volatile",
+    DurabilityPolicy.TRANSIENT_LOCAL: "transient_local",
+}
+_LIVELINESS = {
+    LivelinessPolicy.SYSTEM_DEFAULT: "system_default",
+    LivelinessPolicy.AUTOMATIC: "automatic",
+    LivelinessPolicy.MANUAL_BY_TOPIC: "manual_by_topic",
+}
+for _table, _enum in (
+    (_RELIABILITY, ReliabilityPolicy),
+    (_DURABILITY, DurabilityPolicy),
+    (_LIVELINESS, LivelinessPolicy),
+):
     if hasattr(_enum, "BEST_AVAILABLE"):
         _table[_enum.BEST_AVAILABLE] = "best_available"
 

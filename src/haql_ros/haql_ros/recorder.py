@@ -74,8 +74,9 @@ def is_hidden(topic: str) -> bool:
 
 def recorder_parameters() -> Dict[str, Param]:
     """The recorder's parameters (see the module docstring)."""
-    default_out = str(Path(os.environ.get("HAQL_BAG_DIR", "bags"))
-                      / time.strftime("recording_%Y%m%d_%H%M%S.mcap", time.gmtime()))
+    default_out = str(
+        Path(os.environ.get("HAQL_BAG_DIR", "bags")) / time.strftime("recording_%Y%m%d_%H%M%S.mcap", time.gmtime())
+    )
     return {
         "output": Param(default_out, "MCAP file to write (refused if it exists, unless overwrite)"),
         "overwrite": Param(False, "replace an existing output when the recording closes"),
@@ -86,8 +87,9 @@ def recorder_parameters() -> Dict[str, Param]:
         "flush_period": Param(1.0, "s; write the open chunk at least this often (0 = only when full)", 0.0, 3600.0),
         "discovery_period": Param(0.1, "s between graph scans for new topics", 0.0, 60.0, lo_open=True),
         "qos_depth": Param(1000, "subscription queue depth", 1, 1_000_000),
-        "batch_period": Param(0.01, "s to wait after a wake-up before taking every queued message "
-                              "(0 = no batching)", 0.0, 1.0),
+        "batch_period": Param(
+            0.01, "s to wait after a wake-up before taking every queued message (0 = no batching)", 0.0, 1.0
+        ),
     }
 
 
@@ -109,11 +111,17 @@ class Recorder(ConfigNode):
         # DDS receive times are system-clock times: valid log times unless the node runs on simulated time
         self._receive_time_ok = not self.get_parameter("use_sim_time").value
         try:
-            self.writer = Ros2McapWriter(self.output, chunk_size=int(p["chunk_size"]), compression=p["compression"],
-                                         overwrite=bool(p["overwrite"]))
+            self.writer = Ros2McapWriter(
+                self.output,
+                chunk_size=int(p["chunk_size"]),
+                compression=p["compression"],
+                overwrite=bool(p["overwrite"]),
+            )
         except FileExistsError:
-            raise UsageError(f"parameter output: {self.output} exists; refusing to overwrite a recording "
-                             "(choose another output or pass -p overwrite:=true)") from None
+            raise UsageError(
+                f"parameter output: {self.output} exists; refusing to overwrite a recording "
+                "(choose another output or pass -p overwrite:=true)"
+            ) from None
         except OSError as exc:
             raise UsageError(f"parameter output: {os_error_message(exc)}") from None
 
@@ -122,14 +130,16 @@ class Recorder(ConfigNode):
         self._skipped: Dict[str, str] = {}
         self.get_logger().info(
             f"recording {'topics ' + ', '.join(self.wanted) if self.wanted else 'all topics'} to {self.writer.part} "
-            f"(renamed to {self.output} when closed; after a crash: haql-bag-recover {self.writer.part})")
+            f"(renamed to {self.output} when closed; after a crash: haql-bag-recover {self.writer.part})"
+        )
         # discovery and flushes run on wall time, even with use_sim_time (the simulated clock may stand still)
         self._steady = Clock(clock_type=ClockType.STEADY_TIME)
         try:
             self._scan_timer = self.create_timer(float(p["discovery_period"]), self._scan, clock=self._steady)
             flush_period = float(p["flush_period"])
-            self._flush_timer = (self.create_timer(flush_period, self.writer.flush, clock=self._steady)
-                                 if flush_period > 0 else None)
+            self._flush_timer = (
+                self.create_timer(flush_period, self.writer.flush, clock=self._steady) if flush_period > 0 else None
+            )
             self._scan()
         except BaseException:  # e.g. stopped during start-up: still a complete (empty) bag, never a stray .part
             self.writer.close()
@@ -154,8 +164,9 @@ class Recorder(ConfigNode):
             if topic in self._subs or topic in self._skipped:
                 continue
             publishers = self.get_publishers_info_by_topic(topic)
-            publishers = [e for e in publishers if e.node_name != self.get_name()
-                          or e.node_namespace != self.get_namespace()]
+            publishers = [
+                e for e in publishers if e.node_name != self.get_name() or e.node_namespace != self.get_namespace()
+            ]
             if not publishers:
                 continue  # a subscription-only topic: wait for a publisher to learn its QoS
             self._subscribe(topic, type_name, publishers)
@@ -200,8 +211,13 @@ class Recorder(ConfigNode):
 
         def write(data: bytes, info: dict, t_log: Optional[int] = None) -> None:
             seq = info.get("publication_sequence_number", 0) or record.message_count + 1
-            writer.write(record, data, self._log_time(info) if t_log is None else t_log,
-                         int(info.get("source_timestamp", 0)), seq)
+            writer.write(
+                record,
+                data,
+                self._log_time(info) if t_log is None else t_log,
+                int(info.get("source_timestamp", 0)),
+                seq,
+            )
 
         def take(limit: Optional[int] = None) -> list:
             return take_queued(holder[0], limit, raw=True)
@@ -255,8 +271,11 @@ class Recorder(ConfigNode):
         if late:
             print(f"recorder: wrote {late} queued messages at shutdown", file=sys.stderr, flush=True)
         counts = ", ".join(f"{t.name}: {t.message_count}" for t in self.writer.topics.values())
-        print(f"recorder: wrote {self.writer.message_count} messages to {self.output} ({counts or 'no topics'})",
-              file=sys.stderr, flush=True)
+        print(
+            f"recorder: wrote {self.writer.message_count} messages to {self.output} ({counts or 'no topics'})",
+            file=sys.stderr,
+            flush=True,
+        )
 
 
 def main(args: Optional[List[str]] = None) -> int:

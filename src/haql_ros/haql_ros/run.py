@@ -64,12 +64,16 @@ def main(argv: Optional[List[str]] = None) -> int:
         except ResolveError as exc:
             print(f"haql-ros2-run: error: {exc}", file=sys.stderr)
             return 2
-        print(f"haql-ros2-run: error: no executable given; package '{argv[0]}' has: "
-              f"{', '.join(names) or 'none'}", file=sys.stderr)
+        print(
+            f"haql-ros2-run: error: no executable given; package '{argv[0]}' has: {', '.join(names) or 'none'}",
+            file=sys.stderr,
+        )
         return 2
     if len(argv) < 2 or argv[0] in ("-h", "--help"):
-        print("usage: haql-ros2-run [--prefix 'CMD'] <package> <executable> [args...]",
-              file=sys.stderr if len(argv) < 1 else sys.stdout)
+        print(
+            "usage: haql-ros2-run [--prefix 'CMD'] <package> <executable> [args...]",
+            file=sys.stderr if len(argv) < 1 else sys.stdout,
+        )
         return 2 if not argv else 0
     package, executable, rest = argv[0], argv[1], argv[2:]
     try:

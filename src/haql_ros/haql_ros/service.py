@@ -102,5 +102,6 @@ class ServiceCaller:
         """Call the service (default request when None) and return the response."""
         if request is None:
             request = self.srv_type.Request()
-        return call_service(self.client, request, self.executor,
-                            self.timeout_sec if timeout_sec is None else timeout_sec)
+        return call_service(
+            self.client, request, self.executor, self.timeout_sec if timeout_sec is None else timeout_sec
+        )

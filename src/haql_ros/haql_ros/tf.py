@@ -23,15 +23,35 @@ from geometry_msgs.msg import TransformStamped
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
 from tf2_msgs.msg import TFMessage
 
-__all__ = ["BASE_FRAME", "MAP_FRAME", "ODOM_FRAME", "TF_QOS", "TF_STATIC_QOS", "TRUTH_FRAME", "compose",
-           "invert", "map_to_odom", "sonar_frame", "tf_message", "transform"]
+__all__ = [
+    "BASE_FRAME",
+    "MAP_FRAME",
+    "ODOM_FRAME",
+    "TF_QOS",
+    "TF_STATIC_QOS",
+    "TRUTH_FRAME",
+    "compose",
+    "invert",
+    "map_to_odom",
+    "sonar_frame",
+    "tf_message",
+    "transform",
+]
 
 MAP_FRAME, ODOM_FRAME, BASE_FRAME, TRUTH_FRAME = "map", "odom", "base_link", "base_link_truth"
 
-TF_QOS = QoSProfile(depth=100, history=HistoryPolicy.KEEP_LAST, reliability=ReliabilityPolicy.RELIABLE,
-                    durability=DurabilityPolicy.VOLATILE)
-TF_STATIC_QOS = QoSProfile(depth=1, history=HistoryPolicy.KEEP_LAST, reliability=ReliabilityPolicy.RELIABLE,
-                           durability=DurabilityPolicy.TRANSIENT_LOCAL)
+TF_QOS = QoSProfile(
+    depth=100,
+    history=HistoryPolicy.KEEP_LAST,
+    reliability=ReliabilityPolicy.RELIABLE,
+    durability=DurabilityPolicy.VOLATILE,
+)
+TF_STATIC_QOS = QoSProfile(
+    depth=1,
+    history=HistoryPolicy.KEEP_LAST,
+    reliability=ReliabilityPolicy.RELIABLE,
+    durability=DurabilityPolicy.TRANSIENT_LOCAL,
+)
 
 Pose = Sequence[float]  # (x, y, theta)
 

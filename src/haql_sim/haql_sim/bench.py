@@ -33,8 +33,11 @@ def bench_core(backend: str, engine: str, actions: int, seed: int) -> dict:
             bumps += sim.execute(int(a)).bumped
         wall = time.perf_counter() - t0
         return {
-            "backend": backend, "query_engine": engine, "actions": actions,
-            "actions_per_s": actions / wall, "real_time_factor": (sim.time - t_sim0) / wall,
+            "backend": backend,
+            "query_engine": engine,
+            "actions": actions,
+            "actions_per_s": actions / wall,
+            "real_time_factor": (sim.time - t_sim0) / wall,
             "bump_rate": bumps / actions,
         }
 
@@ -52,7 +55,8 @@ def bench_node(actions: int, seed: int) -> dict:
         env = dict(os.environ, ROS_DOMAIN_ID=str(lease.domain_id))
         os.environ["ROS_DOMAIN_ID"] = str(lease.domain_id)
         proc = subprocess.Popen(
-            [sys.executable, "-m", "haql_sim.simulator_node", "--ros-args", "-p", f"seed:={seed}"], env=env,
+            [sys.executable, "-m", "haql_sim.simulator_node", "--ros-args", "-p", f"seed:={seed}"],
+            env=env,
         )
         rclpy.init()
         node = Node("haql_sim_bench")
@@ -76,15 +80,20 @@ def bench_node(actions: int, seed: int) -> dict:
                 proc.wait(timeout=10)
             except subprocess.TimeoutExpired:
                 proc.kill()
-    return {"backend": "kinematic", "query_engine": "boxes", "actions": actions,
-            "node_round_trips_per_s": actions / wall}
+    return {
+        "backend": "kinematic",
+        "query_engine": "boxes",
+        "actions": actions,
+        "node_round_trips_per_s": actions / wall,
+    }
 
 
 @cli_main("haql-sim-bench")
 def main(argv=None) -> int:
     """Console script ``haql-sim-bench``."""
-    p = argparse.ArgumentParser(prog="haql-sim-bench", description=__doc__,
-                                formatter_class=argparse.RawDescriptionHelpFormatter)
+    p = argparse.ArgumentParser(
+        prog="haql-sim-bench", description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter
+    )
     p.add_argument("--actions", type=int, default=20000, help="actions per kinematic run (default 20000)")
     p.add_argument("--dynamic-actions", type=int, default=200, help="actions of the dynamic run (default 200)")
     p.add_argument("--node", action="store_true", help="also measure execute_action round trips through the node")
@@ -95,8 +104,11 @@ def main(argv=None) -> int:
     if min(args.actions, args.dynamic_actions, args.node_actions) < 1:
         print("haql-sim-bench: error: action counts must be >= 1", file=sys.stderr)
         return 2
-    runs = [("kinematic", "boxes", args.actions), ("kinematic", "pybullet", max(1, args.actions // 4)),
-            ("dynamic", "boxes", args.dynamic_actions)]
+    runs = [
+        ("kinematic", "boxes", args.actions),
+        ("kinematic", "pybullet", max(1, args.actions // 4)),
+        ("dynamic", "boxes", args.dynamic_actions),
+    ]
     try:
         results = [bench_core(b, e, n, args.seed) for b, e, n in runs]
         if args.node:
@@ -110,9 +122,11 @@ def main(argv=None) -> int:
         elif "node_round_trips_per_s" in r:
             print(f"node execute_action round trips  {r['node_round_trips_per_s']:9.0f} /s  ({r['actions']} calls)")
         else:
-            print(f"{r['backend']:9s} {r['query_engine']:8s} {r['actions_per_s']:9.0f} actions/s  "
-                  f"real-time x{r['real_time_factor']:9.0f}  bumps {100 * r['bump_rate']:4.1f}%  "
-                  f"({r['actions']} actions)")
+            print(
+                f"{r['backend']:9s} {r['query_engine']:8s} {r['actions_per_s']:9.0f} actions/s  "
+                f"real-time x{r['real_time_factor']:9.0f}  bumps {100 * r['bump_rate']:4.1f}%  "
+                f"({r['actions']} actions)"
+            )
     return 0
 
 

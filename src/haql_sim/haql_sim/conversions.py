@@ -59,8 +59,9 @@ def odometry_msg(pose: Pose2D, stamp: Time, frame_id: str, covariance: np.ndarra
     return msg
 
 
-def sonar_msg(ranges: np.ndarray, mounts: np.ndarray, cone_width: float, min_range: float,
-              max_range: float, stamp: Time) -> SonarArray:
+def sonar_msg(
+    ranges: np.ndarray, mounts: np.ndarray, cone_width: float, min_range: float, max_range: float, stamp: Time
+) -> SonarArray:
     """haql_msgs/SonarArray in base_link; ``mounts`` is (n, 3): x, y, beam angle of each sonar."""
     msg = SonarArray()
     msg.header.stamp = stamp

@@ -71,36 +71,50 @@ class SimConfig:
 
     map_yaml: str = _f("", "map_server yaml of the arena; empty = the shipped default arena", read_only=True)
     urdf: str = _f("", "robot URDF; empty = the shipped Pioneer 2DX (haql_sim/urdf/pioneer2dx.urdf)", read_only=True)
-    backend: str = _f("kinematic", "'kinematic' (fast sub-step sweep) or 'dynamic' (wheel motors under physics)",
-                      read_only=True, choices=("kinematic", "dynamic"))
-    seed: int = _f(0, "root seed of every random stream (reset, actuation, odometry, sonar)", 0, 2**31 - 1,
-                   read_only=True)
+    backend: str = _f(
+        "kinematic",
+        "'kinematic' (fast sub-step sweep) or 'dynamic' (wheel motors under physics)",
+        read_only=True,
+        choices=("kinematic", "dynamic"),
+    )
+    seed: int = _f(
+        0, "root seed of every random stream (reset, actuation, odometry, sonar)", 0, 2**31 - 1, read_only=True
+    )
     step_distance: float = _f(0.5, "AHEAD/BACK distance (m): one robot diameter = the 0.5 m cell (Sec. 6.3)", 0.01, 2.0)
     turn_angle: float = _f(0.35, "TURN_LEFT/TURN_RIGHT angle (rad), 0.35 rad (Sec. 6.3)", 0.01, math.pi)
     linear_speed: float = _f(0.4, "cruise speed of AHEAD/BACK (m/s)", 0.05, 2.0)
     linear_accel: float = _f(0.5, "acceleration/deceleration ramp of AHEAD/BACK (m/s^2)", 0.05, 5.0)
     angular_speed: float = _f(1.0, "cruise rate of the turns (rad/s)", 0.05, 5.0)
     angular_accel: float = _f(2.0, "angular acceleration ramp of the turns (rad/s^2)", 0.05, 20.0)
-    sensing_time: float = _f(0.1, "time added to each action for firing the sonar ring (s); keeps stamps distinct",
-                             0.001, 5.0)
-    actuation_distance_std: float = _f(0.01, "kinematic: std of the travelled-distance error of AHEAD/BACK (m)",
-                                       0.0, 0.5)
+    sensing_time: float = _f(
+        0.1, "time added to each action for firing the sonar ring (s); keeps stamps distinct", 0.001, 5.0
+    )
+    actuation_distance_std: float = _f(
+        0.01, "kinematic: std of the travelled-distance error of AHEAD/BACK (m)", 0.0, 0.5
+    )
     actuation_heading_std: float = _f(0.01, "kinematic: std of the heading error of every action (rad)", 0.0, 0.5)
     substep_distance: float = _f(0.05, "kinematic: collision-check spacing along AHEAD/BACK (m)", 0.005, 0.1)
     substep_angle: float = _f(0.1, "kinematic: collision-check spacing along turns (rad)", 0.01, 0.3)
-    contact_tolerance: float = _f(0.001, "kinematic: distance to the wall at which a bumped motion stops (m)",
-                                  1e-4, 0.02)
+    contact_tolerance: float = _f(
+        0.001, "kinematic: distance to the wall at which a bumped motion stops (m)", 1e-4, 0.02
+    )
     sonar_noise_std: float = _f(0.03, "std of the Gaussian sonar range noise (m)", 0.0, 1.0)
     sonar_dropout_prob: float = _f(0.02, "probability of a no-echo (max-range) sonar reading", 0.0, 1.0)
     sonar_max_range: float = _f(5.0, "sonar maximum range (m); also the no-echo reading", 0.5, 20.0)
     sonar_min_range: float = _f(0.1, "sonar minimum range (m); closer echoes read as this", 0.0, 1.0)
     sonar_cone_width: float = _f(math.radians(15.0), "full opening angle of each sonar cone (rad)", 0.0, 1.0)
-    query_engine: str = _f("boxes", "geometric queries (sonar rays; kinematic contacts): 'boxes' (numba kernels on "
-                           "the wall boxes of the pybullet world) or 'pybullet' (rayTestBatch, getClosestPoints); "
-                           "same results", read_only=True, choices=("boxes", "pybullet"))
+    query_engine: str = _f(
+        "boxes",
+        "geometric queries (sonar rays; kinematic contacts): 'boxes' (numba kernels on "
+        "the wall boxes of the pybullet world) or 'pybullet' (rayTestBatch, getClosestPoints); "
+        "same results",
+        read_only=True,
+        choices=("boxes", "pybullet"),
+    )
     rays_per_cone: int = _f(3, "rays cast per sonar cone, spread over the cone; the shortest hit wins", 1, 32)
-    odom_alpha1: float = _f(0.005, "rotation noise from rotation, alpha1 (Thrun et al. 2005, Table 5.6) (rad^2/rad^2)",
-                            0.0, 1.0)
+    odom_alpha1: float = _f(
+        0.005, "rotation noise from rotation, alpha1 (Thrun et al. 2005, Table 5.6) (rad^2/rad^2)", 0.0, 1.0
+    )
     odom_alpha2: float = _f(0.001, "rotation noise from translation, alpha2 (Table 5.6) (rad^2/m^2)", 0.0, 1.0)
     odom_alpha3: float = _f(0.002, "translation noise from translation, alpha3 (Table 5.6) (m^2/m^2)", 0.0, 1.0)
     odom_alpha4: float = _f(0.001, "translation noise from rotation, alpha4 (Table 5.6) (m^2/rad^2)", 0.0, 1.0)
@@ -108,11 +122,14 @@ class SimConfig:
     wheel_max_torque: float = _f(3.0, "dynamic: torque limit of each wheel motor (N m)", 0.1, 50.0)
     wheel_friction: float = _f(0.9, "dynamic: wheel-floor lateral friction coefficient", 0.05, 2.0, read_only=True)
     reset_clearance: float = _f(0.05, "minimum gap between the robot and any wall at a random reset (m)", 0.0, 2.0)
-    translation_stop: str = _f("contact", "where AHEAD/BACK stop before an obstacle: 'contact' (at the first touch "
-                               "of the footprint, where the rectangular body may be unable to turn: 'allowing it to "
-                               "get immobilized', Sec. 6.3) or 'turnable' (while the robot can still turn in place: "
-                               "the circle around its footprint stays off the walls); both report bumped",
-                               choices=("contact", "turnable"))
+    translation_stop: str = _f(
+        "contact",
+        "where AHEAD/BACK stop before an obstacle: 'contact' (at the first touch "
+        "of the footprint, where the rectangular body may be unable to turn: 'allowing it to "
+        "get immobilized', Sec. 6.3) or 'turnable' (while the robot can still turn in place: "
+        "the circle around its footprint stays off the walls); both report bumped",
+        choices=("contact", "turnable"),
+    )
 
     @classmethod
     def describe(cls) -> dict[str, dict]:
@@ -302,8 +319,7 @@ class Simulator:
 
     def set_state(self, state: dict) -> None:
         """Restore what :meth:`get_state` returned (then :meth:`reset` before acting)."""
-        for r, st in zip((self._rng_reset, self._rng_act, self._rng_odom, self._rng_sonar), state["rngs"],
-                         strict=True):
+        for r, st in zip((self._rng_reset, self._rng_act, self._rng_odom, self._rng_sonar), state["rngs"], strict=True):
             r.bit_generator.state = st
         self._time_ns, self.step = int(state["time_ns"]), int(state["step"])
         self._has_pose = False
@@ -346,8 +362,9 @@ class Simulator:
         try:
             act = MacroAction(int(action))
         except (ValueError, TypeError):
-            raise SimError(f"unknown action code {action!r} "
-                           "(expected 0..3: AHEAD, BACK, TURN_LEFT, TURN_RIGHT)") from None
+            raise SimError(
+                f"unknown action code {action!r} (expected 0..3: AHEAD, BACK, TURN_LEFT, TURN_RIGHT)"
+            ) from None
         if not self._has_pose:
             self.reset()
         before = self._true
@@ -366,8 +383,14 @@ class Simulator:
         x, y, th = self._true
         if self.config.query_engine == "boxes":
             ranges = kernels.sonar_cone_ranges(
-                x, y, th, self._ray_starts_xy, self._ray_dirs_local, self.config.rays_per_cone,
-                self.sonar_max_range, self._world.boxes,
+                x,
+                y,
+                th,
+                self._ray_starts_xy,
+                self._ray_dirs_local,
+                self.config.rays_per_cone,
+                self.sonar_max_range,
+                self._world.boxes,
             )
         else:
             ranges = self._sense_pybullet(x, y, th)
@@ -375,8 +398,13 @@ class Simulator:
             return np.clip(ranges, self.sonar_min_range, self.sonar_max_range)
         cfg = self.config
         return kernels.apply_sonar_noise(
-            ranges, self._rng_sonar.standard_normal(8), self._rng_sonar.random(8), cfg.sonar_noise_std,
-            cfg.sonar_dropout_prob, self.sonar_min_range, self.sonar_max_range,
+            ranges,
+            self._rng_sonar.standard_normal(8),
+            self._rng_sonar.random(8),
+            cfg.sonar_noise_std,
+            cfg.sonar_dropout_prob,
+            self.sonar_min_range,
+            self.sonar_max_range,
         )
 
     def _sense_pybullet(self, x: float, y: float, th: float) -> np.ndarray:
@@ -429,8 +457,12 @@ class Simulator:
     def _update_odometry(self, before, after) -> None:
         """Dead reckoning: the odometry model of :mod:`haql_sim.odometry` (fused kernel)."""
         self._odom, self._odom_cov = kernels.odometry_step(
-            np.array(before, dtype=np.float64), np.array(after, dtype=np.float64), self._odom, self._odom_cov,
-            self._alphas, self._rng_odom.standard_normal(3),
+            np.array(before, dtype=np.float64),
+            np.array(after, dtype=np.float64),
+            self._odom,
+            self._odom_cov,
+            self._alphas,
+            self._rng_odom.standard_normal(3),
         )
 
     def _random_free_pose(self) -> Pose2D:
@@ -459,9 +491,24 @@ class Simulator:
         radius = w.stop_radius(cfg.translation_stop, x0, y0) if translating else 0.0
         if cfg.query_engine == "boxes":
             s_free, dx, dy, dt, length = kernels.macro_action_motion(
-                x0, y0, t0, sign, d, dh, turn, cfg.substep_distance, cfg.substep_angle, cfg.contact_tolerance,
-                robot.BODY_LENGTH / 2, robot.BODY_WIDTH / 2, radius, w.clearance, w.map.origin[0], w.map.origin[1],
-                w.map.resolution, w.boxes,
+                x0,
+                y0,
+                t0,
+                sign,
+                d,
+                dh,
+                turn,
+                cfg.substep_distance,
+                cfg.substep_angle,
+                cfg.contact_tolerance,
+                robot.BODY_LENGTH / 2,
+                robot.BODY_WIDTH / 2,
+                radius,
+                w.clearance,
+                w.map.origin[0],
+                w.map.origin[1],
+                w.map.resolution,
+                w.boxes,
             )
         else:
             s_free, dx, dy, dt, length = self._pybullet_motion(x0, y0, t0, sign, d, dh, turn, radius)

@@ -50,8 +50,14 @@ class DynamicDrive:
         for j in (self.left, self.right):
             pb.changeDynamics(world.robot_id, j, lateralFriction=config.wheel_friction, physicsClientId=cid)
         if caster is not None:  # a swivel caster: no lateral resistance
-            pb.changeDynamics(world.robot_id, caster, lateralFriction=0.0, spinningFriction=0.0,
-                              rollingFriction=0.0, physicsClientId=cid)
+            pb.changeDynamics(
+                world.robot_id,
+                caster,
+                lateralFriction=0.0,
+                spinningFriction=0.0,
+                rollingFriction=0.0,
+                physicsClientId=cid,
+            )
         pb.changeDynamics(world.floor_id, -1, lateralFriction=1.0, physicsClientId=cid)
 
     # ----------------------------------------------------------------------------------------------
@@ -134,16 +140,22 @@ class DynamicDrive:
     # ----------------------------------------------------------------------------------------------
     def _wheels(self) -> tuple[float, float]:
         cid, rid = self.w.client, self.w.robot_id
-        return (pb.getJointState(rid, self.left, physicsClientId=cid)[0],
-                pb.getJointState(rid, self.right, physicsClientId=cid)[0])
+        return (
+            pb.getJointState(rid, self.left, physicsClientId=cid)[0],
+            pb.getJointState(rid, self.right, physicsClientId=cid)[0],
+        )
 
     def _command(self, v: float, omega: float) -> None:
         """Wheel velocity targets for body velocity ``v`` (m/s) and yaw rate ``omega`` (rad/s)."""
         half = robot.WHEEL_SEPARATION / 2
         wl, wr = (v - omega * half) / robot.WHEEL_RADIUS, (v + omega * half) / robot.WHEEL_RADIUS
         pb.setJointMotorControlArray(
-            self.w.robot_id, [self.left, self.right], pb.VELOCITY_CONTROL, targetVelocities=[wl, wr],
-            forces=[self.cfg.wheel_max_torque] * 2, physicsClientId=self.w.client,
+            self.w.robot_id,
+            [self.left, self.right],
+            pb.VELOCITY_CONTROL,
+            targetVelocities=[wl, wr],
+            forces=[self.cfg.wheel_max_torque] * 2,
+            physicsClientId=self.w.client,
         )
 
     def _blocked(self, v: float, omega: float) -> bool:

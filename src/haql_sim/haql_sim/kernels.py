@@ -97,8 +97,14 @@ def ray_box_fractions_numpy(starts: np.ndarray, ends: np.ndarray, boxes: np.ndar
 
 @njit(cache=True)
 def sonar_cone_ranges(
-    x: float, y: float, theta: float, starts_local: np.ndarray, dirs_local: np.ndarray,
-    rays_per_cone: int, max_range: float, boxes: np.ndarray,
+    x: float,
+    y: float,
+    theta: float,
+    starts_local: np.ndarray,
+    dirs_local: np.ndarray,
+    rays_per_cone: int,
+    max_range: float,
+    boxes: np.ndarray,
 ) -> np.ndarray:
     """Exact (noise-free) range of each sonar cone: the shortest of its rays, ``max_range`` if no echo.
 
@@ -146,8 +152,13 @@ def sonar_cone_ranges_numpy(x, y, theta, starts_local, dirs_local, rays_per_cone
 
 @njit(cache=True)
 def apply_sonar_noise(
-    ranges: np.ndarray, normals: np.ndarray, uniforms: np.ndarray, noise_std: float, dropout_prob: float,
-    min_range: float, max_range: float,
+    ranges: np.ndarray,
+    normals: np.ndarray,
+    uniforms: np.ndarray,
+    noise_std: float,
+    dropout_prob: float,
+    min_range: float,
+    max_range: float,
 ) -> np.ndarray:
     """Sonar readings from exact ranges (Gaussian noise on echoes, clipped to the range limits).
 
@@ -172,8 +183,9 @@ def apply_sonar_noise_numpy(ranges, normals, uniforms, noise_std, dropout_prob, 
 
 
 @njit(cache=True)
-def footprint_hits_boxes(x: float, y: float, theta: float, half_length: float, half_width: float,
-                         boxes: np.ndarray) -> bool:
+def footprint_hits_boxes(
+    x: float, y: float, theta: float, half_length: float, half_width: float, boxes: np.ndarray
+) -> bool:
     """True if the robot footprint (a rectangle centred at ``(x, y)``, heading ``theta``) touches any box.
 
     Separating-axis test of the rotated rectangle against each axis-aligned box; touching counts as contact.
@@ -202,8 +214,9 @@ def footprint_hits_boxes_numpy(x, y, theta, half_length, half_width, boxes) -> b
     4 candidate axes).
     """
     c, s = math.cos(theta), math.sin(theta)
-    corners = np.array([[x + c * a - s * b, y + s * a + c * b]
-                        for a in (-half_length, half_length) for b in (-half_width, half_width)])
+    corners = np.array(
+        [[x + c * a - s * b, y + s * a + c * b] for a in (-half_length, half_length) for b in (-half_width, half_width)]
+    )
     axes = np.array([[1.0, 0.0], [0.0, 1.0], [c, s], [-s, c]])
     for x0, y0, x1, y1 in boxes:
         box = np.array([[x0, y0], [x0, y1], [x1, y0], [x1, y1]])
@@ -235,8 +248,9 @@ def disc_hits_boxes_numpy(x, y, radius, boxes) -> bool:
 
 
 @njit(cache=True)
-def translation_stop_radius(x: float, y: float, half_length: float, half_width: float, turnable: bool,
-                            boxes: np.ndarray) -> float:
+def translation_stop_radius(
+    x: float, y: float, half_length: float, half_width: float, turnable: bool, boxes: np.ndarray
+) -> float:
     """Body radius that ends a translation started at ``(x, y)`` (``SimConfig.translation_stop``).
 
     ``turnable``: the circumscribed circle, so the robot stops while it can still turn in place; 0 (the
@@ -250,8 +264,9 @@ def translation_stop_radius(x: float, y: float, half_length: float, half_width: 
 
 
 @njit(cache=True)
-def body_hits_boxes(x: float, y: float, theta: float, half_length: float, half_width: float, radius: float,
-                    boxes: np.ndarray) -> bool:
+def body_hits_boxes(
+    x: float, y: float, theta: float, half_length: float, half_width: float, radius: float, boxes: np.ndarray
+) -> bool:
     """The footprint test (``radius <= 0``) or the disc test of ``radius`` (the turn-clear body, ``radius > 0``)."""
     if radius > 0.0:
         return disc_hits_boxes(x, y, radius, boxes)
@@ -259,9 +274,21 @@ def body_hits_boxes(x: float, y: float, theta: float, half_length: float, half_w
 
 
 @njit(cache=True)
-def sweep_free_fraction(x0: float, y0: float, t0: float, dx: float, dy: float, dtheta: float, n: int,
-                        length: float, tol: float, half_length: float, half_width: float,
-                        boxes: np.ndarray, radius: float = 0.0) -> float:
+def sweep_free_fraction(
+    x0: float,
+    y0: float,
+    t0: float,
+    dx: float,
+    dy: float,
+    dtheta: float,
+    n: int,
+    length: float,
+    tol: float,
+    half_length: float,
+    half_width: float,
+    boxes: np.ndarray,
+    radius: float = 0.0,
+) -> float:
     """Largest fraction ``s`` of the motion ``pose(s) = (x0 + s dx, y0 + s dy, t0 + s dtheta)`` that is free.
 
     The body is the rectangular footprint, or with ``radius > 0`` the disc of that radius (a robot that keeps
@@ -276,8 +303,9 @@ def sweep_free_fraction(x0: float, y0: float, t0: float, dx: float, dy: float, d
             lo, hi = s_prev, s
             while (hi - lo) * length > tol:
                 mid = 0.5 * (lo + hi)
-                if body_hits_boxes(x0 + mid * dx, y0 + mid * dy, t0 + mid * dtheta, half_length, half_width,
-                                   radius, boxes):
+                if body_hits_boxes(
+                    x0 + mid * dx, y0 + mid * dy, t0 + mid * dtheta, half_length, half_width, radius, boxes
+                ):
                     hi = mid
                 else:
                     lo = mid
@@ -287,8 +315,9 @@ def sweep_free_fraction(x0: float, y0: float, t0: float, dx: float, dy: float, d
 
 
 @njit(cache=True)
-def clearance_lookup(x: float, y: float, clearance: np.ndarray, origin_x: float, origin_y: float,
-                     resolution: float) -> float:
+def clearance_lookup(
+    x: float, y: float, clearance: np.ndarray, origin_x: float, origin_y: float, resolution: float
+) -> float:
     """``World.clearance_at``: the clearance grid's lower bound at ``(x, y)``; -1 outside the grid."""
     j = math.floor((x - origin_x) / resolution)
     i = math.floor((y - origin_y) / resolution)
@@ -298,11 +327,26 @@ def clearance_lookup(x: float, y: float, clearance: np.ndarray, origin_x: float,
 
 
 @njit(cache=True)
-def macro_action_motion(x0: float, y0: float, t0: float, translation: float, distance: float,
-                        heading_error: float, turn: float, substep_distance: float, substep_angle: float,
-                        tol: float, half_length: float, half_width: float, stop_radius: float,
-                        clearance: np.ndarray, origin_x: float, origin_y: float, resolution: float,
-                        boxes: np.ndarray):
+def macro_action_motion(
+    x0: float,
+    y0: float,
+    t0: float,
+    translation: float,
+    distance: float,
+    heading_error: float,
+    turn: float,
+    substep_distance: float,
+    substep_angle: float,
+    tol: float,
+    half_length: float,
+    half_width: float,
+    stop_radius: float,
+    clearance: np.ndarray,
+    origin_x: float,
+    origin_y: float,
+    resolution: float,
+    boxes: np.ndarray,
+):
     """One kinematic macro-action: the motion ``pose(s) = (x0 + s dx, y0 + s dy, t0 + s dt)`` and its free part.
 
     ``translation`` is +1 (AHEAD) or -1 (BACK) for a move of ``distance`` metres with the heading drifting by
@@ -327,8 +371,21 @@ def macro_action_motion(x0: float, y0: float, t0: float, translation: float, dis
         n = max(1, int(math.ceil(abs(dt) / substep_angle)))
     if clearance_lookup(x0, y0, clearance, origin_x, origin_y, resolution) > circ + sweep + 0.01:
         return 1.0, dx, dy, dt, length  # the whole motion stays clear of every wall
-    s = sweep_free_fraction(x0, y0, t0, (x0 + dx) - x0, (y0 + dy) - y0, (t0 + dt) - t0, n, length, tol,
-                            half_length, half_width, boxes, radius)
+    s = sweep_free_fraction(
+        x0,
+        y0,
+        t0,
+        (x0 + dx) - x0,
+        (y0 + dy) - y0,
+        (t0 + dt) - t0,
+        n,
+        length,
+        tol,
+        half_length,
+        half_width,
+        boxes,
+        radius,
+    )
     return s, dx, dy, dt, length
 
 
@@ -344,8 +401,9 @@ def _wrap(a: float) -> float:
 
 
 @njit(cache=True)
-def odometry_step(before: np.ndarray, after: np.ndarray, odom: np.ndarray, cov: np.ndarray,
-                  alphas: np.ndarray, z: np.ndarray):
+def odometry_step(
+    before: np.ndarray, after: np.ndarray, odom: np.ndarray, cov: np.ndarray, alphas: np.ndarray, z: np.ndarray
+):
     """One dead-reckoning update: noisy increment of the true motion ``before -> after`` applied to ``odom``.
 
     The fused form of :func:`haql_sim.odometry.decompose_motion`, :func:`~haql_sim.odometry.sample_odometry`
@@ -412,25 +470,58 @@ NO_NODE = -2
 
 
 @njit(cache=True)
-def noise_free_action(x: float, y: float, t: float, action: int, step_distance: float, turn_angle: float,
-                      substep_distance: float, substep_angle: float, tol: float, half_length: float,
-                      half_width: float, turnable: bool, clearance: np.ndarray, cox: float, coy: float,
-                      cres: float, boxes: np.ndarray):
+def noise_free_action(
+    x: float,
+    y: float,
+    t: float,
+    action: int,
+    step_distance: float,
+    turn_angle: float,
+    substep_distance: float,
+    substep_angle: float,
+    tol: float,
+    half_length: float,
+    half_width: float,
+    turnable: bool,
+    clearance: np.ndarray,
+    cox: float,
+    coy: float,
+    cres: float,
+    boxes: np.ndarray,
+):
     """End pose ``(x, y, theta)`` of a macro-action (0 AHEAD, 1 BACK, 2 TURN_LEFT, 3 TURN_RIGHT) without noise."""
     if action < 2:  # codes and signs of haql_core.robot.MacroAction (.translation, .rotation); tested to agree
         sign, turn = (1.0 if action == 0 else -1.0), 0.0
         radius = translation_stop_radius(x, y, half_length, half_width, turnable, boxes)
     else:
         sign, turn, radius = 0.0, (turn_angle if action == 2 else -turn_angle), 0.0
-    s, dx, dy, dt, _ = macro_action_motion(x, y, t, sign, step_distance, 0.0, turn, substep_distance,
-                                           substep_angle, tol, half_length, half_width, radius, clearance,
-                                           cox, coy, cres, boxes)
+    s, dx, dy, dt, _ = macro_action_motion(
+        x,
+        y,
+        t,
+        sign,
+        step_distance,
+        0.0,
+        turn,
+        substep_distance,
+        substep_angle,
+        tol,
+        half_length,
+        half_width,
+        radius,
+        clearance,
+        cox,
+        coy,
+        cres,
+        boxes,
+    )
     return x + s * dx, y + s * dy, _wrap(t + s * dt)
 
 
 @njit(cache=True)
-def lattice_node(x: float, y: float, t: float, nx: int, ny: int, nh: int, ox: float, oy: float, res: float,
-                 valid: np.ndarray) -> int:
+def lattice_node(
+    x: float, y: float, t: float, nx: int, ny: int, nh: int, ox: float, oy: float, res: float, valid: np.ndarray
+) -> int:
     """Nearest collision-free lattice node of a pose (among the 2 x 2 surrounding positions), or ``NO_NODE``."""
     k = int(round(t / (2.0 * math.pi / nh))) % nh
     fx, fy = (x - ox) / res - 0.5, (y - oy) / res - 0.5
@@ -446,10 +537,29 @@ def lattice_node(x: float, y: float, t: float, nx: int, ny: int, nh: int, ox: fl
 
 
 @njit(cache=True)
-def lattice_transitions(nx: int, ny: int, nh: int, ox: float, oy: float, res: float, valid: np.ndarray,
-                        step_distance: float, turn_angle: float, substep_distance: float, substep_angle: float,
-                        tol: float, half_length: float, half_width: float, turnable: bool, clearance: np.ndarray,
-                        cox: float, coy: float, cres: float, boxes: np.ndarray, goal: np.ndarray) -> np.ndarray:
+def lattice_transitions(
+    nx: int,
+    ny: int,
+    nh: int,
+    ox: float,
+    oy: float,
+    res: float,
+    valid: np.ndarray,
+    step_distance: float,
+    turn_angle: float,
+    substep_distance: float,
+    substep_angle: float,
+    tol: float,
+    half_length: float,
+    half_width: float,
+    turnable: bool,
+    clearance: np.ndarray,
+    cox: float,
+    coy: float,
+    cres: float,
+    boxes: np.ndarray,
+    goal: np.ndarray,
+) -> np.ndarray:
     """int32[nodes, 4]: successor node of every action from every valid node (``GOAL_NODE``, ``NO_NODE``)."""
     out = np.full((ny * nx * nh, 4), NO_NODE, dtype=np.int32)
     for iy in range(ny):
@@ -461,9 +571,25 @@ def lattice_transitions(nx: int, ny: int, nh: int, ox: float, oy: float, res: fl
                 t = _wrap(k * 2.0 * math.pi / nh)
                 node = (iy * nx + ix) * nh + k
                 for a in range(4):
-                    x1, y1, t1 = noise_free_action(x, y, t, a, step_distance, turn_angle, substep_distance,
-                                                   substep_angle, tol, half_length, half_width, turnable,
-                                                   clearance, cox, coy, cres, boxes)
+                    x1, y1, t1 = noise_free_action(
+                        x,
+                        y,
+                        t,
+                        a,
+                        step_distance,
+                        turn_angle,
+                        substep_distance,
+                        substep_angle,
+                        tol,
+                        half_length,
+                        half_width,
+                        turnable,
+                        clearance,
+                        cox,
+                        coy,
+                        cres,
+                        boxes,
+                    )
                     if goal[0] <= x1 <= goal[1] and goal[2] <= y1 <= goal[3]:
                         out[node, a] = GOAL_NODE
                     else:
@@ -493,8 +619,9 @@ def lattice_values(succ: np.ndarray, unreachable: int) -> np.ndarray:
 
 
 @njit(cache=True)
-def lattice_epsilon_greedy_steps(succ: np.ndarray, v: np.ndarray, unreachable: int, epsilon: float,
-                                 tol: float, max_sweeps: int) -> np.ndarray:
+def lattice_epsilon_greedy_steps(
+    succ: np.ndarray, v: np.ndarray, unreachable: int, epsilon: float, tol: float, max_sweeps: int
+) -> np.ndarray:
     """float64[nodes]: expected actions to the goal of the optimal policy run epsilon-greedily.
 
     With probability ``1 - epsilon`` the greedy action (the first with the smallest value), otherwise a uniformly

@@ -86,14 +86,22 @@ class OptimalActions:
         SimError: bad map or settings.
     """
 
-    def __init__(self, config: SimConfig | None = None, goal=GOAL_REGION, epsilon: float = 0.1,
-                 resolution: float = 0.05, headings: int = 72, cache_dir: Path | None | bool = None,
-                 occupancy: OccupancyMap | None = None):
+    def __init__(
+        self,
+        config: SimConfig | None = None,
+        goal=GOAL_REGION,
+        epsilon: float = 0.1,
+        resolution: float = 0.05,
+        headings: int = 72,
+        cache_dir: Path | None | bool = None,
+        occupancy: OccupancyMap | None = None,
+    ):
         self.config = config = config or SimConfig()
         config.validate()
         if not (0.0 <= epsilon <= 1.0 and resolution > 0.0 and headings >= 8):
-            raise SimError(f"optimum: bad lattice settings (epsilon {epsilon}, resolution {resolution}, "
-                           f"headings {headings})")
+            raise SimError(
+                f"optimum: bad lattice settings (epsilon {epsilon}, resolution {resolution}, headings {headings})"
+            )
         self.goal = np.asarray(goal, dtype=np.float64)
         self.epsilon, self.resolution, self.headings = float(epsilon), float(resolution), int(headings)
         map_path = Path(config.map_yaml) if config.map_yaml else default_map_path()
@@ -106,10 +114,21 @@ class OptimalActions:
         self._ox, self._oy = (float(v) for v in occ.origin)
         self._nx = int(round(occ.width / resolution))
         self._ny = int(round(occ.height / resolution))
-        self._motion = (float(config.step_distance), float(config.turn_angle), float(config.substep_distance),
-                        float(config.substep_angle), float(config.contact_tolerance), robot.BODY_LENGTH / 2,
-                        robot.BODY_WIDTH / 2, config.translation_stop == "turnable", w.clearance,
-                        float(occ.origin[0]), float(occ.origin[1]), float(occ.resolution), w.boxes)
+        self._motion = (
+            float(config.step_distance),
+            float(config.turn_angle),
+            float(config.substep_distance),
+            float(config.substep_angle),
+            float(config.contact_tolerance),
+            robot.BODY_LENGTH / 2,
+            robot.BODY_WIDTH / 2,
+            config.translation_stop == "turnable",
+            w.clearance,
+            float(occ.origin[0]),
+            float(occ.origin[1]),
+            float(occ.resolution),
+            w.boxes,
+        )
         self._valid = self._valid_nodes()
         self.values, self.expected = self._load_or_build(cache_dir)
 
@@ -153,14 +172,34 @@ class OptimalActions:
         return valid
 
     def _cache_key(self) -> str:
-        fields = {k: getattr(self.config, k) for k in ("step_distance", "turn_angle", "substep_distance",
-                                                         "substep_angle", "contact_tolerance", "translation_stop")}
+        fields = {
+            k: getattr(self.config, k)
+            for k in (
+                "step_distance",
+                "turn_angle",
+                "substep_distance",
+                "substep_angle",
+                "contact_tolerance",
+                "translation_stop",
+            )
+        }
         h = hashlib.sha256()
-        h.update(json.dumps({"version": _VERSION, "fields": fields, "goal": self.goal.tolist(),
-                             "epsilon": self.epsilon, "resolution": self.resolution, "headings": self.headings,
-                             "body": [robot.BODY_LENGTH, robot.BODY_WIDTH],
-                             "origin": [self._ox, self._oy], "size": [self._nx, self._ny]},
-                            sort_keys=True).encode())
+        h.update(
+            json.dumps(
+                {
+                    "version": _VERSION,
+                    "fields": fields,
+                    "goal": self.goal.tolist(),
+                    "epsilon": self.epsilon,
+                    "resolution": self.resolution,
+                    "headings": self.headings,
+                    "body": [robot.BODY_LENGTH, robot.BODY_WIDTH],
+                    "origin": [self._ox, self._oy],
+                    "size": [self._nx, self._ny],
+                },
+                sort_keys=True,
+            ).encode()
+        )
         h.update(np.ascontiguousarray(self._world.boxes).tobytes())
         return h.hexdigest()[:24]
 
@@ -173,8 +212,17 @@ class OptimalActions:
                     return z["values"], z["expected"]
             except (OSError, KeyError, ValueError):
                 pass  # missing or unreadable cache: rebuild it
-        succ = kernels.lattice_transitions(self._nx, self._ny, self.headings, self._ox, self._oy, self.resolution,
-                                           self._valid, *self._motion, self.goal)
+        succ = kernels.lattice_transitions(
+            self._nx,
+            self._ny,
+            self.headings,
+            self._ox,
+            self._oy,
+            self.resolution,
+            self._valid,
+            *self._motion,
+            self.goal,
+        )
         values = kernels.lattice_values(succ, _UNREACHABLE)
         expected = kernels.lattice_epsilon_greedy_steps(succ, values, _UNREACHABLE, self.epsilon, 1e-7, 100_000)
         if path is not None:
@@ -195,8 +243,11 @@ class OptimalActions:
         g = self.goal
         if g[0] <= x1 <= g[1] and g[2] <= y1 <= g[3]:
             return kernels.GOAL_NODE
-        return int(kernels.lattice_node(x1, y1, t1, self._nx, self._ny, self.headings, self._ox, self._oy,
-                                        self.resolution, self._valid))
+        return int(
+            kernels.lattice_node(
+                x1, y1, t1, self._nx, self._ny, self.headings, self._ox, self._oy, self.resolution, self._valid
+            )
+        )
 
     def _value(self, node: int) -> float:
         if node == kernels.GOAL_NODE:
@@ -210,8 +261,9 @@ class OptimalActions:
             return math.inf
         return float(self.expected[node])
 
-    def _execute(self, x: float, y: float, theta: float, max_steps: int,
-                 max_expansions: int = 20_000) -> tuple[np.ndarray, float]:
+    def _execute(
+        self, x: float, y: float, theta: float, max_steps: int, max_expansions: int = 20_000
+    ) -> tuple[np.ndarray, float]:
         """Best-first search over the exact continuous poses, guided by the lattice values (A* with h = V).
 
         Poses closer than 1 mm and 0.001 rad count as one. Returns the path found and its length (inf when the

@@ -114,13 +114,31 @@ class SimulatorNode(ConfigNode):
         stamp = conv.stamp_from_ns(result.time_ns)
         sim = self.sim
         self.pub_clock.publish(conv.clock_msg(stamp))
-        self.pub_sonar.publish(conv.sonar_msg(result.ranges, sim.sonar_mounts, sim.sonar_cone_width,
-                                              sim.sonar_min_range, sim.sonar_max_range, stamp))
+        self.pub_sonar.publish(
+            conv.sonar_msg(
+                result.ranges, sim.sonar_mounts, sim.sonar_cone_width, sim.sonar_min_range, sim.sonar_max_range, stamp
+            )
+        )
         self.pub_odom.publish(conv.odometry_msg(result.odom_pose, stamp, conv.ODOM_FRAME, result.odom_covariance))
         self.pub_truth.publish(conv.odometry_msg(result.true_pose, stamp, conv.MAP_FRAME))
-        self.pub_tf.publish(tf.tf_message([
-            tf.transform(tf.ODOM_FRAME, tf.BASE_FRAME, (result.odom_pose.x, result.odom_pose.y, result.odom_pose.theta), stamp),
-            tf.transform(tf.MAP_FRAME, tf.TRUTH_FRAME, (result.true_pose.x, result.true_pose.y, result.true_pose.theta), stamp)]))
+        self.pub_tf.publish(
+            tf.tf_message(
+                [
+                    tf.transform(
+                        tf.ODOM_FRAME,
+                        tf.BASE_FRAME,
+                        (result.odom_pose.x, result.odom_pose.y, result.odom_pose.theta),
+                        stamp,
+                    ),
+                    tf.transform(
+                        tf.MAP_FRAME,
+                        tf.TRUTH_FRAME,
+                        (result.true_pose.x, result.true_pose.y, result.true_pose.theta),
+                        stamp,
+                    ),
+                ]
+            )
+        )
         return stamp
 
     def on_shutdown(self) -> None:

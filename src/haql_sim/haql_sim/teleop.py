@@ -68,12 +68,17 @@ def _ros_loop(args) -> int:
                 break
             if key == "r":
                 res = reset(ResetRobot.Request(random_pose=True))
-                print(f"reset: success={res.success} pose=({res.pose.x:.2f}, {res.pose.y:.2f}, {res.pose.theta:+.2f})"
-                      f" {res.message}", flush=True)
+                print(
+                    f"reset: success={res.success} pose=({res.pose.x:.2f}, {res.pose.y:.2f}, {res.pose.theta:+.2f})"
+                    f" {res.message}",
+                    flush=True,
+                )
             elif key in KEYS:
                 res = act(ExecuteAction.Request(action=KEYS[key]))
-                print(f"step={res.step} bumped={res.bumped} stamp={res.stamp.sec}.{res.stamp.nanosec:09d} "
-                      f"{res.message}", flush=True)
+                print(
+                    f"step={res.step} bumped={res.bumped} stamp={res.stamp.sec}.{res.stamp.nanosec:09d} {res.message}",
+                    flush=True,
+                )
             else:
                 print("keys: w ahead, s back, a left, d right, r reset, q quit")
     except ServiceTimeout as exc:

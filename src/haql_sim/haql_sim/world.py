@@ -176,8 +176,9 @@ class World:
 
     def stop_radius(self, rule: str, x: float, y: float) -> float:
         """:func:`kernels.translation_stop_radius` of the ``SimConfig.translation_stop`` ``rule`` at ``(x, y)``."""
-        return kernels.translation_stop_radius(x, y, robot.BODY_LENGTH / 2, robot.BODY_WIDTH / 2, rule == "turnable",
-                                               self.boxes)
+        return kernels.translation_stop_radius(
+            x, y, robot.BODY_LENGTH / 2, robot.BODY_WIDTH / 2, rule == "turnable", self.boxes
+        )
 
     def place(self, x: float, y: float, theta: float, z: float = 0.0) -> None:
         """Move the robot's base_link frame to a planar pose (no physics)."""

@@ -69,8 +69,9 @@ def _add_arguments(p: argparse.ArgumentParser) -> None:
         default=None,
         help="episodes per session (default: 1000 for 6.2.1 and 6.2.2, 10000 for 6.2.3)",
     )
-    p.add_argument("--workers", type=_int_at_least("--workers", 0), default=0,
-                   help="worker processes (default 0 = all cores)")
+    p.add_argument(
+        "--workers", type=_int_at_least("--workers", 0), default=0, help="worker processes (default 0 = all cores)"
+    )
     p.add_argument("--out", type=Path, default=Path("results"), help="results directory (default: results/)")
     p.add_argument("--seed", type=_int_at_least("--seed", 0), default=0, help="root seed (default 0)")
     p.add_argument(
@@ -227,13 +228,20 @@ def run(args: argparse.Namespace) -> int:
         (d / "config.json").write_text(json.dumps(exp_cfg, indent=2))
     workers = args.workers or os.cpu_count() or 1
     try:
-        timing = runner.run_tasks(tasks, workers=workers, progress=not args.no_progress,
-                                  backend=getattr(args, "backend", "local"),
-                                  ray_address=getattr(args, "ray_address", None))
+        timing = runner.run_tasks(
+            tasks,
+            workers=workers,
+            progress=not args.no_progress,
+            backend=getattr(args, "backend", "local"),
+            ray_address=getattr(args, "ray_address", None),
+        )
     except runner.SessionsFailed as exc:
         report_failures("haql-grid reproduce", exc.failures)
-        print(f"error: {len(exc.failures)} of {len(tasks)} sessions failed (named above); the others are stored in "
-              f"{out}; rerun the same command to retry them", file=sys.stderr)
+        print(
+            f"error: {len(exc.failures)} of {len(tasks)} sessions failed (named above); the others are stored in "
+            f"{out}; rerun the same command to retry them",
+            file=sys.stderr,
+        )
         return 1
     except KeyboardInterrupt:
         done = len(tasks) - len(runner.pending_tasks(tasks))

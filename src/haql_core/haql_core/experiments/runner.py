@@ -35,8 +35,17 @@ from haql_core.rng import child_seed
 
 from .protocols import Config, ExperimentSpec, SessionRecord, run_session
 
-__all__ = ["ResultsMismatch", "SessionTask", "SessionsFailed", "compute", "load_sessions", "plan_tasks", "run_tasks",
-           "session_seed", "task_name"]
+__all__ = [
+    "ResultsMismatch",
+    "SessionTask",
+    "SessionsFailed",
+    "compute",
+    "load_sessions",
+    "plan_tasks",
+    "run_tasks",
+    "session_seed",
+    "task_name",
+]
 
 FORMAT_VERSION = 1
 
@@ -129,8 +138,11 @@ def _stored_key(path: Path) -> str | None:
     except Exception as exc:  # noqa: BLE001 - BadZipFile, EOFError, KeyError, ValueError, zlib.error, ...
         why = " ".join(str(exc).split())[:120] or type(exc).__name__
         dest = quarantine(path)
-        print(f"warning: {path}: unreadable session result ({why}); moved to {dest}, running the session again",
-              file=sys.stderr, flush=True)
+        print(
+            f"warning: {path}: unreadable session result ({why}); moved to {dest}, running the session again",
+            file=sys.stderr,
+            flush=True,
+        )
         return None
 
 
@@ -219,8 +231,13 @@ def pending_tasks(tasks: list[SessionTask]) -> list[SessionTask]:
     return todo
 
 
-def run_tasks(tasks: list[SessionTask], workers: int = 0, progress: bool = True, backend: str = "local",
-              ray_address: str | None = None) -> dict:
+def run_tasks(
+    tasks: list[SessionTask],
+    workers: int = 0,
+    progress: bool = True,
+    backend: str = "local",
+    ray_address: str | None = None,
+) -> dict:
     """Run the tasks without a stored result, in parallel, storing each as it finishes.
 
     Args:
@@ -274,8 +291,9 @@ def run_tasks(tasks: list[SessionTask], workers: int = 0, progress: bool = True,
     }
 
 
-def _run_ray(tasks: list[SessionTask], todo: list[SessionTask], workers: int, progress: bool,
-             address: str | None) -> dict:
+def _run_ray(
+    tasks: list[SessionTask], todo: list[SessionTask], workers: int, progress: bool, address: str | None
+) -> dict:
     """:func:`run_tasks` on Ray: the tasks compute, this process stores (see :mod:`haql_core.backend`)."""
     from haql_core.backend import TaskFailure, ray_imap, ray_session
 
@@ -286,8 +304,9 @@ def _run_ray(tasks: list[SessionTask], todo: list[SessionTask], workers: int, pr
     if todo:
         with ray_session(address, workers) as info:
             t_start = time.perf_counter()
-            bar = tqdm(total=len(todo), unit="session", disable=not progress or not sys.stderr.isatty(),
-                       dynamic_ncols=True)
+            bar = tqdm(
+                total=len(todo), unit="session", disable=not progress or not sys.stderr.isatty(), dynamic_ncols=True
+            )
             try:
                 for task, res in ray_imap(compute, todo, name=task_name):
                     if isinstance(res, TaskFailure):
@@ -308,8 +327,13 @@ def _run_ray(tasks: list[SessionTask], todo: list[SessionTask], workers: int, pr
         "backend": "ray",
     }
     if info is not None:
-        out.update(ray_address=info.address, ray_cpus=info.cpus, ray_nodes=info.nodes,
-                   ray_startup_seconds=info.startup_seconds, ray_session_seconds=t_sessions)
+        out.update(
+            ray_address=info.address,
+            ray_cpus=info.cpus,
+            ray_nodes=info.nodes,
+            ray_startup_seconds=info.startup_seconds,
+            ray_session_seconds=t_sessions,
+        )
     if failures:
         raise SessionsFailed(failures)
     return out
@@ -336,8 +360,9 @@ def load_sessions(spec: ExperimentSpec, out: Path) -> dict:
                         pol.append(z["heuristic_policy"])
                         secs.append(float(z["seconds"]))
                 except Exception as exc:  # noqa: BLE001 - name the file, say what to do
-                    raise ValueError(f"{p}: unreadable session result ({type(exc).__name__}); delete it and rerun "
-                                     "the same command") from None
+                    raise ValueError(
+                        f"{p}: unreadable session result ({type(exc).__name__}); delete it and rerun the same command"
+                    ) from None
             data[cfg.name][algo] = {
                 "steps": np.stack(steps),
                 "truncated": np.stack(trunc),

@@ -33,6 +33,7 @@ _LEARNING = ("alpha", "gamma", "epsilon")
 def _check_learning(name):
     def check(v):
         LearnerParams(**{**asdict(LearnerParams()), name: v})
+
     return check
 
 
@@ -40,6 +41,7 @@ def _at_least(low):
     def check(v):
         if v < low:
             raise ValueError(f"must be >= {low}")
+
     return check
 
 
@@ -64,12 +66,18 @@ class GridSweep(Adapter):
         """The experiment's spec at ``point`` (``reproduce``'s settings with the point's values)."""
         s = dict(self.settings["base"], **{k: v for k, v in point.items() if k in _OPTIONS})
         eps = s.pop("episodes")
-        specs = experiment_specs([self.experiment], episodes={self.experiment: eps} if eps else None,
-                                 variants=tuple(self.settings["variants"]), **s)
+        specs = experiment_specs(
+            [self.experiment],
+            episodes={self.experiment: eps} if eps else None,
+            variants=tuple(self.settings["variants"]),
+            **s,
+        )
         learning = {k: v for k, v in point.items() if k in _LEARNING}
         if learning:
-            specs = [replace(sp, configs=tuple(replace(c, params={**c.params, **learning}) for c in sp.configs))
-                     for sp in specs]
+            specs = [
+                replace(sp, configs=tuple(replace(c, params={**c.params, **learning}) for c in sp.configs))
+                for sp in specs
+            ]
         for sp in specs:
             for c in sp.configs:
                 LearnerParams(**c.params)
@@ -92,8 +100,14 @@ class GridSweep(Adapter):
             ran += 1
         for t in tasks:
             with np.load(t.path) as z:
-                rows.append({"configuration": t.config.name, "algorithm": t.algorithm,
-                             "steps": z["steps"].tolist(), "truncated": z["truncated"].tolist()})
+                rows.append(
+                    {
+                        "configuration": t.config.name,
+                        "algorithm": t.algorithm,
+                        "steps": z["steps"].tolist(),
+                        "truncated": z["truncated"].tolist(),
+                    }
+                )
         return {"rows": rows, "sessions_run": ran}
 
 
@@ -104,13 +118,26 @@ def grid_adapter(a) -> tuple[GridSweep, dict, dict]:
     if a.sessions < 2:
         raise SweepError("--sessions must be >= 2 (the t-test needs two sessions per algorithm)")
     params = parse_params(a.param, GRID_PARAMS)
-    base = {"sessions": a.sessions, "episodes": a.episodes, "step_cap": a.step_cap, "eta": a.eta,
-            "heuristic_update": a.heuristic_update, "acceleration_episode": a.acceleration_episode,
-            "move_episode": a.move_episode}
-    settings = {"kind": "grid", "experiment": a.experiment, "params": {k: list(v) for k, v in params.items()},
-                "seed": a.seed, "base": base, "variants": list(a.variants)}
-    adapter = GridSweep(kind=f"grid {a.experiment}", out=str(Path(a.out).resolve()), settings=settings,
-                        experiment=a.experiment)
+    base = {
+        "sessions": a.sessions,
+        "episodes": a.episodes,
+        "step_cap": a.step_cap,
+        "eta": a.eta,
+        "heuristic_update": a.heuristic_update,
+        "acceleration_episode": a.acceleration_episode,
+        "move_episode": a.move_episode,
+    }
+    settings = {
+        "kind": "grid",
+        "experiment": a.experiment,
+        "params": {k: list(v) for k, v in params.items()},
+        "seed": a.seed,
+        "base": base,
+        "variants": list(a.variants),
+    }
+    adapter = GridSweep(
+        kind=f"grid {a.experiment}", out=str(Path(a.out).resolve()), settings=settings, experiment=a.experiment
+    )
     errors = []
     for pt in points(params):  # a combination that fails is a failed trial; no valid point at all is a usage error
         try:
@@ -132,8 +159,11 @@ def report_point(adapter: GridSweep, point: dict) -> Path:
     data = runner.load_sessions(spec, root)
     measured = outputs.make_outputs(spec, data, d)
     step_cap = int(point.get("step_cap", adapter.settings["base"]["step_cap"]))
-    section = {"6.2.1": report.section_unknown_env, "6.2.2": report.section_modified_env,
-               "6.2.3": report.section_goal_repositioning}[spec.name](measured, step_cap)
+    section = {
+        "6.2.1": report.section_unknown_env,
+        "6.2.2": report.section_modified_env,
+        "6.2.3": report.section_goal_repositioning,
+    }[spec.name](measured, step_cap)
     head = f"# Sweep point {point_id(point)} of `haql-sweep grid {spec.name}`\n\n"
     (d / "report.md").write_text(head + section.replace("](" + spec.name + "/", "]("))
     return d / "report.md"

@@ -78,9 +78,23 @@ def write_report(data: RunData, out_dir: Path) -> Path:
     out_dir.mkdir(parents=True, exist_ok=True)
     if not data.episodes:
         raise ValueError(f"{data.source}: no episodes found")
-    keys = ["algorithm", "session", "episode", "steps", "reached_goal", "truncated", "heuristic_active",
-            "ground_truth_in_goal", "total_reward", "wall_seconds", "start_x", "start_y", "start_theta",
-            "optimal_steps", "epsilon_greedy_steps"]
+    keys = [
+        "algorithm",
+        "session",
+        "episode",
+        "steps",
+        "reached_goal",
+        "truncated",
+        "heuristic_active",
+        "ground_truth_in_goal",
+        "total_reward",
+        "wall_seconds",
+        "start_x",
+        "start_y",
+        "start_theta",
+        "optimal_steps",
+        "epsilon_greedy_steps",
+    ]
     with open(out_dir / "episodes.csv", "w", newline="") as f:
         w = csv.DictWriter(f, fieldnames=keys, extrasaction="ignore")
         w.writeheader()
@@ -107,31 +121,42 @@ def write_report(data: RunData, out_dir: Path) -> Path:
         reached = sum(bool(e["reached_goal"]) for e in goal_rows)
         truth = sum(bool(e.get("ground_truth_in_goal")) for e in goal_rows if e["reached_goal"])
         trunc = sum(bool(e.get("truncated")) for e in goal_rows)
-        lines += ["", f"Episodes that reached the goal (localization estimate): {reached} of {len(goal_rows)}; "
-                  f"ground truth inside the goal region at those ends: {truth} of {reached}; "
-                  f"cut by the step cap: {trunc}."]
+        lines += [
+            "",
+            f"Episodes that reached the goal (localization estimate): {reached} of {len(goal_rows)}; "
+            f"ground truth inside the goal region at those ends: {truth} of {reached}; "
+            f"cut by the step cap: {trunc}.",
+        ]
     lines += ["", "## Table III (episodes 5–9)", ""]
     if "q" in mats and "haql" in mats and mats["q"][1].size and mats["haql"][1].size:
         rows = table_iii(mats["q"][1], mats["haql"][1])
-        lines += ["| Episode | Q-learning (measured) | HAQL (measured) | \\|T\\| | p | paper Q | paper HAQL "
-                  "| paper \\|T\\| |",
-                  "|---|---|---|---|---|---|---|---|"]
+        lines += [
+            "| Episode | Q-learning (measured) | HAQL (measured) | \\|T\\| | p | paper Q | paper HAQL "
+            "| paper \\|T\\| |",
+            "|---|---|---|---|---|---|---|---|",
+        ]
         for r in rows:
             pq = PAPER["table_iii"].get(r.episode)
-            paper = (f"{pq[0]:,} ± {pq[1]:,} | {pq[2]} ± {pq[3]} | {pq[4]}" if pq else " | | ")
+            paper = f"{pq[0]:,} ± {pq[1]:,} | {pq[2]} ± {pq[3]} | {pq[4]}" if pq else " | | "
             q_std = _fmt(r.q_std) if r.n_q > 1 else "n/a"  # a single session has no spread
             h_std = _fmt(r.haql_std) if r.n_haql > 1 else "n/a"
             t = f"{r.abs_t:.3f}" if math.isfinite(r.abs_t) else "n/a"
             p = f"{r.p_value:.2g}" if math.isfinite(r.p_value) else "n/a"
-            lines.append(f"| {r.episode} | {_fmt(r.q_mean)} ± {q_std} | {_fmt(r.haql_mean)} ± {h_std} | {t} | {p} "
-                         f"| {paper} |")
+            lines.append(
+                f"| {r.episode} | {_fmt(r.q_mean)} ± {q_std} | {_fmt(r.haql_mean)} ± {h_std} | {t} | {p} | {paper} |"
+            )
         if rows:
-            lines += ["", f"Test: {TEST_NAME}; n = {rows[0].n_q} Q-learning and {rows[0].n_haql} HAQL sessions "
-                      f"(paper: {PAPER['sessions']} each; its \"confidence level\" column is the p-value, "
-                      "0.01–0.02 %)."]
+            lines += [
+                "",
+                f"Test: {TEST_NAME}; n = {rows[0].n_q} Q-learning and {rows[0].n_haql} HAQL sessions "
+                f'(paper: {PAPER["sessions"]} each; its "confidence level" column is the p-value, '
+                "0.01–0.02 %).",
+            ]
             if min(rows[0].n_q, rows[0].n_haql) < 2:
-                lines.append("With a single session per algorithm there is no standard deviation and no t-test "
-                             "(n/a); run more sessions for Table III.")
+                lines.append(
+                    "With a single session per algorithm there is no standard deviation and no t-test "
+                    "(n/a); run more sessions for Table III."
+                )
         if not rows:
             lines.append("Fewer than 5 episodes per session: no Table III rows.")
     else:
@@ -147,15 +172,19 @@ def write_report(data: RunData, out_dir: Path) -> Path:
             n = steps_of.get((ks[0][0], int(ks[0][1]), int(ks[0][2])), len(data.paths[ks[0]]) - 1)
             ex.append(f"{alg}: {n} steps (session {ks[0][1]})")
     if ex:
-        lines += ["", f"Episode-5 example paths (Fig 24): {'; '.join(ex)} — paper: Q-learning "
-                  f"{PAPER['example_path']['q']:,} vs HAQL {PAPER['example_path']['haql']} steps."]
+        lines += [
+            "",
+            f"Episode-5 example paths (Fig 24): {'; '.join(ex)} — paper: Q-learning "
+            f"{PAPER['example_path']['q']:,} vs HAQL {PAPER['example_path']['haql']} steps.",
+        ]
         for alg in ("q", "haql"):
             ks = sorted(k for k in data.paths if k[0] == alg and k[2] == 5)
             if ks:
                 p = data.paths[ks[0]]
                 err = np.hypot(p[:, 0] - p[:, 3], p[:, 1] - p[:, 4])
-                lines.append(f"- {alg}: localization error along the path mean {err.mean():.3f} m, "
-                             f"max {err.max():.3f} m")
+                lines.append(
+                    f"- {alg}: localization error along the path mean {err.mean():.3f} m, max {err.max():.3f} m"
+                )
     lines += ["", "## Figures", ""]
     for name, p in figs.items():
         lines.append(f"- {name}: {p.name if p else 'not available (no data for it in this input)'}")
@@ -170,24 +199,34 @@ def _optimum_section(data: RunData) -> list[str]:
     if not rows:
         return []
     st = data.settings
-    lines = ["", "## HAQL against the optimum", "",
-             "| Episode | n | V* | T* | HAQL mean | HAQL / T* | median steps / T* | HAQL max | episodes > 300 |",
-             "|---|---|---|---|---|---|---|---|---|"]
+    lines = [
+        "",
+        "## HAQL against the optimum",
+        "",
+        "| Episode | n | V* | T* | HAQL mean | HAQL / T* | median steps / T* | HAQL max | episodes > 300 |",
+        "|---|---|---|---|---|---|---|---|---|",
+    ]
     for r in rows:
         name = str(r.episode) if r.episode else "pooled"
-        lines.append(f"| {name} | {r.n} | {r.v_star:.1f} | {r.t_star:.1f} | {r.haql_mean:.1f} | {r.ratio:.2f} "
-                     f"| {r.median_ratio:.2f} | {r.haql_max:,} | {r.over_300} |")
-    lines += ["", "V*: fewest macro-actions from each episode's true start pose into the goal region over the "
-              "simulator's noise-free kinematics (a search over the exact poses guided by a 0.05 m x 72-heading "
-              "lattice, haql_sim.optimum); T*: expected actions of that optimal policy run ε-greedily "
-              f"(ε = {float(st.get('epsilon', 0.1)):g}, lattice dynamic programming) — the best an ε-greedy learner "
-              "can do with perfect localization. Simulator: translation_stop = "
-              f"{st.get('translation_stop', 'contact (default)')}, map {st.get('map') or 'default arena'}."]
+        lines.append(
+            f"| {name} | {r.n} | {r.v_star:.1f} | {r.t_star:.1f} | {r.haql_mean:.1f} | {r.ratio:.2f} "
+            f"| {r.median_ratio:.2f} | {r.haql_max:,} | {r.over_300} |"
+        )
+    lines += [
+        "",
+        "V*: fewest macro-actions from each episode's true start pose into the goal region over the "
+        "simulator's noise-free kinematics (a search over the exact poses guided by a 0.05 m x 72-heading "
+        "lattice, haql_sim.optimum); T*: expected actions of that optimal policy run ε-greedily "
+        f"(ε = {float(st.get('epsilon', 0.1)):g}, lattice dynamic programming) — the best an ε-greedy learner "
+        "can do with perfect localization. Simulator: translation_stop = "
+        f"{st.get('translation_stop', 'contact (default)')}, map {st.get('map') or 'default arena'}.",
+    ]
     return lines
 
 
-def analyze_path(path: Path, out_dir: Path | None = None, optimum: bool = True,
-                 translation_stop: str | None = None) -> Path:
+def analyze_path(
+    path: Path, out_dir: Path | None = None, optimum: bool = True, translation_stop: str | None = None
+) -> Path:
     """Load ``path`` (results dir or bag) and write the report; default output ``<path>_report/``.
 
     With ``optimum`` the episodes 5-9 get V* and T* (:func:`haql_learner.core.optimum.add_optimum`).
@@ -208,18 +247,26 @@ def analyze_path(path: Path, out_dir: Path | None = None, optimum: bool = True,
 @cli_main("haql-analyze")
 def main(argv=None) -> int:
     """Console entry point ``haql-analyze``."""
-    p = argparse.ArgumentParser(prog="haql-analyze", description="Table III and Figs 21-24 (Bianchi et al. "
-                                "(2008), Sec. 6.3) from a results directory or an MCAP bag.")
+    p = argparse.ArgumentParser(
+        prog="haql-analyze",
+        description="Table III and Figs 21-24 (Bianchi et al. "
+        "(2008), Sec. 6.3) from a results directory or an MCAP bag.",
+    )
     p.add_argument("input", help="results directory (haql-robot) or .mcap bag (or a directory of bags)")
     p.add_argument("--out", default=None, help="output directory (default: next to the input)")
     p.add_argument("--no-optimum", action="store_true", help="skip V*/T* (the optimum from each start pose)")
-    p.add_argument("--translation-stop", choices=("turnable", "contact"), default=None,
-                   help="the simulator's translation_stop for the optimum of a bag (default: the simulator's "
-                   "default; results directories record it)")
+    p.add_argument(
+        "--translation-stop",
+        choices=("turnable", "contact"),
+        default=None,
+        help="the simulator's translation_stop for the optimum of a bag (default: the simulator's "
+        "default; results directories record it)",
+    )
     a = p.parse_args(argv)
     try:
-        report = analyze_path(Path(a.input), Path(a.out) if a.out else None, optimum=not a.no_optimum,
-                              translation_stop=a.translation_stop)
+        report = analyze_path(
+            Path(a.input), Path(a.out) if a.out else None, optimum=not a.no_optimum, translation_stop=a.translation_stop
+        )
     except ValueError as exc:
         print(f"haql-analyze: error: {exc}", file=sys.stderr)
         return 2

@@ -31,8 +31,9 @@ from haql_core.cli_errors import cli_main
 __all__ = ["ChildCpuSampler", "graph_rate", "in_process_median", "in_process_rate", "main"]
 
 
-def in_process_rate(algorithm: str, episodes: int, max_steps: int, seed: int, particles: int, map_yaml: str,
-                    geometry: dict) -> dict:
+def in_process_rate(
+    algorithm: str, episodes: int, max_steps: int, seed: int, particles: int, map_yaml: str, geometry: dict
+) -> dict:
     """One in-process session; returns steps per episode, actions and wall seconds."""
     from ..core.session import robot_session_seeds
     from ..core.learner import LearnerConfig
@@ -41,8 +42,9 @@ def in_process_rate(algorithm: str, episodes: int, max_steps: int, seed: int, pa
     from ..core.state import geometry_from_values
 
     lss, sim_seed, mcl_seed = robot_session_seeds(seed, 0)
-    env = SimulatedRobot(SimulatedRobotConfig(sim_seed=sim_seed, mcl_seed=mcl_seed, particles=particles,
-                                              map_yaml=map_yaml))
+    env = SimulatedRobot(
+        SimulatedRobotConfig(sim_seed=sim_seed, mcl_seed=mcl_seed, particles=particles, map_yaml=map_yaml)
+    )
     space, goal = geometry_from_values(geometry)
     cfg = LearnerConfig(algorithm=algorithm, episodes=episodes, max_steps=max_steps)
     try:
@@ -80,8 +82,12 @@ def graph_rate(bag: Path) -> dict:
         raise ValueError(f"{bag}: fewer than 2 learning_step messages")
     span = (max(times) - min(times)) / 1e9
     n = len(times)
-    return {"steps": [per_episode[e] for e in sorted(per_episode)], "actions": n, "seconds": span,
-            "actions_per_s": (n - 1) / span}
+    return {
+        "steps": [per_episode[e] for e in sorted(per_episode)],
+        "actions": n,
+        "seconds": span,
+        "actions_per_s": (n - 1) / span,
+    }
 
 
 def _script_name(pid: str) -> str:
@@ -146,15 +152,21 @@ def main(argv=None) -> int:
     p.add_argument("--max-steps", type=int, default=1500, help="step cap per episode")
     p.add_argument("--seed", type=int, default=0)
     p.add_argument("--particles", type=int, default=10000)
-    p.add_argument("--arena", choices=("demo", "paper"), default="demo",
-                   help="demo: the 5 m demo room (default); paper: haql_sim's 10 m arena")
-    p.add_argument("--repeat", type=int, default=3,
-                   help="in-process runs (the median rate counts; they must take the same steps)")
+    p.add_argument(
+        "--arena",
+        choices=("demo", "paper"),
+        default="demo",
+        help="demo: the 5 m demo room (default); paper: haql_sim's 10 m arena",
+    )
+    p.add_argument(
+        "--repeat", type=int, default=3, help="in-process runs (the median rate counts; they must take the same steps)"
+    )
     p.add_argument("--out", type=Path, default=None, help="write the figures as JSON here")
     a = p.parse_args(argv)
     if min(a.episodes, a.max_steps, a.particles, a.repeat) < 1:
-        print("haql-robot-bench: error: --episodes, --max-steps, --particles and --repeat must be >= 1",
-              file=sys.stderr)
+        print(
+            "haql-robot-bench: error: --episodes, --max-steps, --particles and --repeat must be >= 1", file=sys.stderr
+        )
         return 2
     from .launcher import main as launch
     from ..core.state import GEOMETRY_PARAMETERS
@@ -165,44 +177,85 @@ def main(argv=None) -> int:
         map_yaml = str(DEMO_MAP)
         geometry.update(DEMO_GEOMETRY)
         extra = ["--map", map_yaml] + [x for k, v in DEMO_GEOMETRY.items() for x in ("--set", f"{k}={v}")]
-    print(f"in-process: {a.algorithm}, {a.episodes} episodes, cap {a.max_steps}, seed {a.seed}, "
-          f"{a.particles} particles, {a.arena} arena", flush=True)
+    print(
+        f"in-process: {a.algorithm}, {a.episodes} episodes, cap {a.max_steps}, seed {a.seed}, "
+        f"{a.particles} particles, {a.arena} arena",
+        flush=True,
+    )
     try:
-        mine = in_process_median(a.repeat, a.algorithm, a.episodes, a.max_steps, a.seed, a.particles, map_yaml,
-                                 geometry)
+        mine = in_process_median(
+            a.repeat, a.algorithm, a.episodes, a.max_steps, a.seed, a.particles, map_yaml, geometry
+        )
     except RuntimeError as exc:
         print(f"haql-robot-bench: error: {exc}", file=sys.stderr)
         return 1
-    print(f"in-process: {mine['actions']} actions per run, median of {a.repeat} runs = {mine['actions_per_s']:.0f} "
-          f"actions/s (runs: {', '.join(f'{r:.0f}' for r in mine['runs_actions_per_s'])})", flush=True)
+    print(
+        f"in-process: {mine['actions']} actions per run, median of {a.repeat} runs = {mine['actions_per_s']:.0f} "
+        f"actions/s (runs: {', '.join(f'{r:.0f}' for r in mine['runs_actions_per_s'])})",
+        flush=True,
+    )
     with tempfile.TemporaryDirectory(prefix="haql_bench_") as tmp:
         bag = Path(tmp) / "bench.mcap"
         with ChildCpuSampler() as cpu:
-            code = launch(["--algorithms", a.algorithm, "--sessions", "1", "--episodes", str(a.episodes),
-                           "--max-steps", str(a.max_steps), "--seed", str(a.seed), "--particles", str(a.particles),
-                           "--bag", str(bag), "--run-name", "bench", *extra])
+            code = launch(
+                [
+                    "--algorithms",
+                    a.algorithm,
+                    "--sessions",
+                    "1",
+                    "--episodes",
+                    str(a.episodes),
+                    "--max-steps",
+                    str(a.max_steps),
+                    "--seed",
+                    str(a.seed),
+                    "--particles",
+                    str(a.particles),
+                    "--bag",
+                    str(bag),
+                    "--run-name",
+                    "bench",
+                    *extra,
+                ]
+            )
         if code != 0:
             print(f"haql-robot-bench: error: the graph run failed (exit {code})", file=sys.stderr)
             return code
         graph = graph_rate(bag)
     same = graph["steps"] == mine["steps"]
     ratio = graph["actions_per_s"] / mine["actions_per_s"]
-    print(f"graph:      {graph['actions']} actions in {graph['seconds']:.1f} s = "
-          f"{graph['actions_per_s']:.0f} actions/s (first to last learning_step, start-up excluded)")
+    print(
+        f"graph:      {graph['actions']} actions in {graph['seconds']:.1f} s = "
+        f"{graph['actions_per_s']:.0f} actions/s (first to last learning_step, start-up excluded)"
+    )
     nodes = ("simulator", "mcl", "heuristic", "learner", "recorder")
     per_node = {k: v for k, v in cpu.per_name().items() if k in nodes}
     graph["cpu_ms_per_action"] = {k: 1e3 * v / graph["actions"] for k, v in sorted(per_node.items())}
     if per_node:
         cells = ", ".join(f"{k} {v:.2f}" for k, v in graph["cpu_ms_per_action"].items())
-        print(f"graph CPU per action (ms, start-up included): {cells}; total "
-              f"{sum(graph['cpu_ms_per_action'].values()):.2f} (in-process: {1e3 / mine['actions_per_s']:.2f} wall)")
-    print(f"ratio graph / in-process: {ratio:.3f} (goal >= 0.7); graph >= 200 actions/s: "
-          f"{'yes' if graph['actions_per_s'] >= 200 else 'no'}")
+        print(
+            f"graph CPU per action (ms, start-up included): {cells}; total "
+            f"{sum(graph['cpu_ms_per_action'].values()):.2f} (in-process: {1e3 / mine['actions_per_s']:.2f} wall)"
+        )
+    print(
+        f"ratio graph / in-process: {ratio:.3f} (goal >= 0.7); graph >= 200 actions/s: "
+        f"{'yes' if graph['actions_per_s'] >= 200 else 'no'}"
+    )
     print(f"same steps per episode: {'yes' if same else 'NO'} (in-process {mine['steps']}, graph {graph['steps']})")
     if a.out is not None:
         a.out.parent.mkdir(parents=True, exist_ok=True)
-        a.out.write_text(json.dumps({"args": {k: str(v) for k, v in vars(a).items()}, "in_process": mine,
-                                     "graph": graph, "ratio": ratio, "same_steps": same}, indent=2))
+        a.out.write_text(
+            json.dumps(
+                {
+                    "args": {k: str(v) for k, v in vars(a).items()},
+                    "in_process": mine,
+                    "graph": graph,
+                    "ratio": ratio,
+                    "same_steps": same,
+                },
+                indent=2,
+            )
+        )
     return 0 if same else 1
 
 

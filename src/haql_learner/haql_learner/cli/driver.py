@@ -25,8 +25,14 @@ from multiprocessing import get_context
 from pathlib import Path
 
 import numpy as np
-from haql_core.backend import (TaskFailure, add_backend_arguments, check_backend_arguments, ray_imap, ray_session,
-                               report_failures)
+from haql_core.backend import (
+    TaskFailure,
+    add_backend_arguments,
+    check_backend_arguments,
+    ray_imap,
+    ray_session,
+    report_failures,
+)
 from haql_core.cli_errors import cli_main, die_with_parent
 from haql_core.provenance import git_commit, versions
 from haql_core.params import add_config_arguments, config_values
@@ -59,8 +65,12 @@ def store_session(task: dict, payload: dict) -> dict:
     res, meta = payload["result"], payload["meta"]
     if task.get("root"):
         write_session(Path(task["root"]), payload["algorithm"], payload["session"], res, meta)
-    return {"algorithm": payload["algorithm"], "session": payload["session"], "steps": res.steps.tolist(),
-            "wall_seconds": meta["wall_seconds"]}
+    return {
+        "algorithm": payload["algorithm"],
+        "session": payload["session"],
+        "steps": res.steps.tolist(),
+        "wall_seconds": meta["wall_seconds"],
+    }
 
 
 def session_name(task: dict) -> str:
@@ -77,19 +87,28 @@ def compute_session(task: dict) -> dict:
     alg, k, seed = task["algorithm"], int(task["session"]), int(task["seed"])
     lss, sim_seed, mcl_seed = robot_session_seeds(seed, k)
     cfg = LearnerConfig.from_dict({**task["learner"], "algorithm": alg})
-    env = make_environment(task["env"], sim_seed, mcl_seed, task.get("particles", 10000),
-                           task.get("map_yaml", ""), sim=task.get("sim"))
+    env = make_environment(
+        task["env"], sim_seed, mcl_seed, task.get("particles", 10000), task.get("map_yaml", ""), sim=task.get("sim")
+    )
     t0 = time.perf_counter()
     try:
-        res = run_session(env, cfg, np.random.default_rng(lss), session=k,
-                          record_paths=tuple(task.get("record_paths", (5,))))
+        res = run_session(
+            env, cfg, np.random.default_rng(lss), session=k, record_paths=tuple(task.get("record_paths", (5,)))
+        )
     finally:
         if hasattr(env, "close"):
             env.close()
     wall = time.perf_counter() - t0
-    meta = {"seed": seed, "sim_seed": sim_seed, "mcl_seed": mcl_seed, "env": task["env"],
-            "particles": task.get("particles"), "learner": asdict(cfg), "sim": task.get("sim", {}),
-            "wall_seconds": wall}
+    meta = {
+        "seed": seed,
+        "sim_seed": sim_seed,
+        "mcl_seed": mcl_seed,
+        "env": task["env"],
+        "particles": task.get("particles"),
+        "learner": asdict(cfg),
+        "sim": task.get("sim", {}),
+        "wall_seconds": wall,
+    }
     res.learner = None  # not stored; Q tables need not travel back from a Ray worker
     return {"algorithm": alg, "session": k, "result": res, "meta": meta}
 
@@ -99,15 +118,26 @@ def _learner_args(p: argparse.ArgumentParser) -> None:
     add_config_arguments(g, LearnerConfig, exclude=("algorithm",))
     from haql_sim.core import SimConfig
 
-    p.add_argument("--translation-stop", choices=("contact", "turnable"), default=SimConfig.translation_stop,
-                   help="simulator: AHEAD/BACK stop at contact (default) or while the robot can still turn (turnable)")
-    p.add_argument("--env", choices=("sim", "sim-truth", "ideal", "ideal-arena"), default="sim",
-                   help="sim: pybullet simulator + MCL (default); sim-truth: simulator, true pose as estimate; "
-                   "ideal: perfect localization in an empty box, no simulator; ideal-arena: that model with the "
-                   "default arena's walls")
+    p.add_argument(
+        "--translation-stop",
+        choices=("contact", "turnable"),
+        default=SimConfig.translation_stop,
+        help="simulator: AHEAD/BACK stop at contact (default) or while the robot can still turn (turnable)",
+    )
+    p.add_argument(
+        "--env",
+        choices=("sim", "sim-truth", "ideal", "ideal-arena"),
+        default="sim",
+        help="sim: pybullet simulator + MCL (default); sim-truth: simulator, true pose as estimate; "
+        "ideal: perfect localization in an empty box, no simulator; ideal-arena: that model with the "
+        "default arena's walls",
+    )
     p.add_argument("--particles", type=int, default=10000, help="MCL particles (10,000)")
-    p.add_argument("--map", default="", help="map_server yaml of the arena (default: haql_sim's arena; haql-grid's "
-                   "--map is an ASCII grid instead)")
+    p.add_argument(
+        "--map",
+        default="",
+        help="map_server yaml of the arena (default: haql_sim's arena; haql-grid's --map is an ASCII grid instead)",
+    )
     p.add_argument("--seed", type=int, default=0, help="root seed")
 
 
@@ -123,8 +153,9 @@ def _sim_dict(a) -> dict:
 
 
 def _parser() -> argparse.ArgumentParser:
-    p = argparse.ArgumentParser(prog="haql-robot", description="Robot experiment of Bianchi et al. (2008), "
-                                "Sec. 6.3, in-process (no ROS).")
+    p = argparse.ArgumentParser(
+        prog="haql-robot", description="Robot experiment of Bianchi et al. (2008), Sec. 6.3, in-process (no ROS)."
+    )
     sub = p.add_subparsers(dest="command", required=True)
     r = sub.add_parser("run", help="one session of one algorithm, printing steps per episode")
     r.add_argument("--algorithm", choices=("q", "haql"), default="haql")
@@ -153,16 +184,35 @@ def _check_map(path: str) -> None:
             raise UsageError(f"--map: {exc}") from None
 
 
+def run_settings(a, learner: dict) -> dict:
+    """The settings that make a robot run's numbers (seed, environment, particles, map, learner, simulator)."""
+    return {
+        "seed": a.seed,
+        "env": a.env,
+        "particles": a.particles,
+        "map": a.map,
+        "learner": learner,
+        "sim": _sim_dict(a),
+    }
+
+
+def _task(a, learner: dict, root, algorithm: str, session: int) -> dict:
+    """One session's task for :func:`run_one_session` (the settings, ``map`` spelled ``map_yaml``)."""
+    settings = run_settings(a, learner)
+    return {"root": root, "algorithm": algorithm, "session": session, "map_yaml": settings.pop("map"), **settings}
+
+
 def _cmd_run(a) -> int:
     _check_map(a.map)
-    task = {"root": a.out or None, "algorithm": a.algorithm, "session": a.session, "seed": a.seed, "env": a.env,
-            "particles": a.particles, "map_yaml": a.map, "learner": _learner_dict(a), "sim": _sim_dict(a)}
+    task = _task(a, _learner_dict(a), a.out or None, a.algorithm, a.session)
     out = run_one_session(task)
     for i, s in enumerate(out["steps"], 1):
         print(f"episode {i:2d}: {s} steps")
     n = sum(out["steps"])
-    print(f"{a.algorithm} session {a.session} seed {a.seed}: {n} actions in {out['wall_seconds']:.1f} s "
-          f"({n / max(out['wall_seconds'], 1e-9):.0f} actions/s)")
+    print(
+        f"{a.algorithm} session {a.session} seed {a.seed}: {n} actions in {out['wall_seconds']:.1f} s "
+        f"({n / max(out['wall_seconds'], 1e-9):.0f} actions/s)"
+    )
     return 0
 
 
@@ -175,13 +225,18 @@ def _check_settings(cfg_path: Path, config: dict) -> None:
         if not isinstance(old, dict):
             raise ValueError("not a JSON object")
     except ValueError as exc:
-        raise UsageError(f"{cfg_path}: unreadable ({type(exc).__name__}: {str(exc)[:80]}); delete it (the sessions "
-                         "are checked on their own) or use another --out") from None
+        raise UsageError(
+            f"{cfg_path}: unreadable ({type(exc).__name__}: {str(exc)[:80]}); delete it (the sessions "
+            "are checked on their own) or use another --out"
+        ) from None
     diff = [k for k in ("seed", "env", "particles", "map") if old.get(k) != config[k]]
     defaults = asdict(LearnerConfig())  # a field missing from an older config.json had its default
     old_learner = {**{k: defaults[k] for k in config["learner"]}, **(old.get("learner") or {})}
-    diff += [f"learner.{k}" for k in sorted(set(old_learner) | set(config["learner"]))
-             if old_learner.get(k) != config["learner"].get(k)]
+    diff += [
+        f"learner.{k}"
+        for k in sorted(set(old_learner) | set(config["learner"]))
+        if old_learner.get(k) != config["learner"].get(k)
+    ]
     old_sim = old.get("sim") or {}
     diff += [f"sim.{k}" for k in sorted(set(old_sim) | set(config["sim"])) if old_sim.get(k) != config["sim"].get(k)]
     if diff:
@@ -198,8 +253,13 @@ def _lookup(d: dict, key: str):
 def _expected_meta(task: dict) -> dict:
     """The session meta a stored session of ``task`` must carry (see :func:`haql_learner.core.resume.check_session`)."""
     cfg = LearnerConfig.from_dict({**task["learner"], "algorithm": task["algorithm"]})
-    return {"seed": task["seed"], "env": task["env"], "particles": task.get("particles"), "sim": task.get("sim", {}),
-            "learner": asdict(cfg)}
+    return {
+        "seed": task["seed"],
+        "env": task["env"],
+        "particles": task.get("particles"),
+        "sim": task.get("sim", {}),
+        "learner": asdict(cfg),
+    }
 
 
 def _cmd_reproduce(a) -> int:
@@ -220,21 +280,28 @@ def _cmd_reproduce(a) -> int:
         raise UsageError("--particles must be >= 1")
     root = Path(a.out)
     root.mkdir(parents=True, exist_ok=True)
-    config = {"command": "haql-robot reproduce", "argv": sys.argv[1:], "sessions": a.sessions, "algorithms": algs,
-              "seed": a.seed, "env": a.env, "particles": a.particles, "map": a.map, "learner": learner,
-              "sim": _sim_dict(a), "git_commit": git_commit(), "versions": versions()}
+    config = {
+        "command": "haql-robot reproduce",
+        "argv": sys.argv[1:],
+        "sessions": a.sessions,
+        "algorithms": algs,
+        **run_settings(a, learner),
+        "git_commit": git_commit(),
+        "versions": versions(),
+    }
     cfg_path = root / "config.json"
     _check_settings(cfg_path, config)
     tmp = cfg_path.with_name(cfg_path.name + ".tmp")
     tmp.write_text(json.dumps(config, indent=1))  # written only now: every input is valid
     tmp.replace(cfg_path)
     # HAQL first: short sessions give early feedback; Q-learning sessions interleave by index.
-    tasks = [{"root": str(root), "algorithm": alg, "session": k, "seed": a.seed, "env": a.env,
-              "particles": a.particles, "map_yaml": a.map, "learner": learner, "sim": _sim_dict(a)}
-             for k in range(a.sessions) for alg in algs]
+    tasks = [_task(a, learner, str(root), alg, k) for k in range(a.sessions) for alg in algs]
     todo = [t for t in tasks if not session_done(root, t["algorithm"], t["session"], _expected_meta(t))]
-    where = f"on {a.workers} worker(s)" if a.backend == "local" else \
-        f"as Ray tasks ({a.ray_address or f'local instance, {a.workers} CPUs'})"
+    where = (
+        f"on {a.workers} worker(s)"
+        if a.backend == "local"
+        else f"as Ray tasks ({a.ray_address or f'local instance, {a.workers} CPUs'})"
+    )
     print(f"{len(tasks) - len(todo)} of {len(tasks)} sessions already done in {root}; running {len(todo)} {where}")
     t0 = time.perf_counter()
     actions = 0
@@ -245,8 +312,10 @@ def _cmd_reproduce(a) -> int:
         if failures:
             report_failures("haql-robot", failures)
             failed_file.write_text(json.dumps([f.__dict__ for f in failures], indent=1))
-            raise SessionsFailed(f"{len(failures)} of {len(tasks)} sessions failed (named above, listed in "
-                                 f"{failed_file}); the others are stored, rerun the same command to retry them")
+            raise SessionsFailed(
+                f"{len(failures)} of {len(tasks)} sessions failed (named above, listed in "
+                f"{failed_file}); the others are stored, rerun the same command to retry them"
+            )
     elif todo:
         bar = tqdm(total=len(todo), unit="session", desc="sessions", disable=not sys.stderr.isatty())
         if a.workers == 1:
@@ -287,8 +356,7 @@ def _reproduce_on_ray(todo: list[dict], a) -> tuple[int, list[TaskFailure]]:
 
     actions, failures = 0, []
     with ray_session(a.ray_address, a.workers) as info:
-        print(f"ray: {info.cpus:g} CPUs on {info.nodes} node(s), connected in {info.startup_seconds:.1f} s",
-              flush=True)
+        print(f"ray: {info.cpus:g} CPUs on {info.nodes} node(s), connected in {info.startup_seconds:.1f} s", flush=True)
         bar = tqdm(total=len(todo), unit="session", desc="sessions", disable=not sys.stderr.isatty())
         try:
             for task, res in ray_imap(compute_session, todo, name=session_name):
@@ -333,8 +401,7 @@ def main(argv=None) -> int:
         print(f"haql-robot: error: {exc}", file=sys.stderr)
         return 2
     except KeyboardInterrupt:
-        print("haql-robot: interrupted; finished sessions are kept, rerun the same command to resume",
-              file=sys.stderr)
+        print("haql-robot: interrupted; finished sessions are kept, rerun the same command to resume", file=sys.stderr)
         return 130
     finally:
         signal.signal(signal.SIGTERM, old)
@@ -347,4 +414,3 @@ def entry() -> None:
 
 if __name__ == "__main__":
     entry()
-

@@ -79,9 +79,15 @@ class _Proc:
         # No orphans: the kernel sends SIGTERM when the launcher dies, however it dies (even SIGKILL), and the
         # node's own parent watch (HAQL_PARENT_PID, haql_ros.node_main) covers processes behind a wrapper.
         parent = os.getpid()
-        self.p = subprocess.Popen(argv, env={**env, "HAQL_PARENT_PID": str(parent)}, stdout=self._log,
-                                  stderr=subprocess.STDOUT, stdin=subprocess.DEVNULL, start_new_session=True,
-                                  preexec_fn=functools.partial(die_with_parent, signal.SIGTERM, parent))
+        self.p = subprocess.Popen(
+            argv,
+            env={**env, "HAQL_PARENT_PID": str(parent)},
+            stdout=self._log,
+            stderr=subprocess.STDOUT,
+            stdin=subprocess.DEVNULL,
+            start_new_session=True,
+            preexec_fn=functools.partial(die_with_parent, signal.SIGTERM, parent),
+        )
 
     def poll(self):
         return self.p.poll()
@@ -112,8 +118,17 @@ class _Proc:
         return " | ".join(lines[-n:])
 
 
-def session_parameters(algorithm: str, session: int, seed: int, learner: dict, particles: int, timeout: float,
-                       map_yaml: str = "", geometry: dict | None = None, sim: dict | None = None) -> dict[str, dict]:
+def session_parameters(
+    algorithm: str,
+    session: int,
+    seed: int,
+    learner: dict,
+    particles: int,
+    timeout: float,
+    map_yaml: str = "",
+    geometry: dict | None = None,
+    sim: dict | None = None,
+) -> dict[str, dict]:
     """ROS parameters of the simulator, mcl, heuristic and learner nodes of one session.
 
     haql-launch and the ``ros2 launch`` file both use this: seeds derived from ``seed`` and ``session`` as in
@@ -131,8 +146,16 @@ def session_parameters(algorithm: str, session: int, seed: int, learner: dict, p
         "simulator": {"seed": sim_seed, **m, **(sim or {})},
         "mcl": {"seed": mcl_seed, **particle_bounds(particles), "particle_cloud_every": CLOUD_EVERY, **m, **sim_time},
         "heuristic": {"eta": float(learner.get("eta", 5.0)), "wait_for_subscribers": 1, **geometry, **sim_time},
-        "learner": {**learner, **geometry, "algorithm": algorithm, "seed": seed, "session": session,
-                    "timeout": timeout, "wait_for_subscribers": 1, **sim_time},
+        "learner": {
+            **learner,
+            **geometry,
+            "algorithm": algorithm,
+            "seed": seed,
+            "session": session,
+            "timeout": timeout,
+            "wait_for_subscribers": 1,
+            **sim_time,
+        },
     }
 
 
@@ -162,8 +185,14 @@ def port_problem(port: int, host: str = "127.0.0.1") -> str:
 class GraphRun:
     """One launched run: domain, log directory, recorder, and per-session node groups."""
 
-    def __init__(self, bag: Path, log_dir: Path, domain_id: int | None = None,
-                 executables: dict | None = None, overwrite: bool = False):
+    def __init__(
+        self,
+        bag: Path,
+        log_dir: Path,
+        domain_id: int | None = None,
+        executables: dict | None = None,
+        overwrite: bool = False,
+    ):
         """Claim a domain id (unless given) and prepare the environment of the child processes."""
         self.bag = bag
         self.overwrite = overwrite
@@ -176,12 +205,19 @@ class GraphRun:
             self.lease = claim_domain_id()
             domain_id = self.lease.domain_id
         self.domain_id = domain_id
-        self.env = dict(os.environ, ROS_DOMAIN_ID=str(domain_id), ROS_AUTOMATIC_DISCOVERY_RANGE="LOCALHOST",
-                        PYTHONUNBUFFERED="1")
-        self.exe = {"simulator": "haql_sim/simulator", "mcl": "haql_localization/mcl",
-                    "heuristic": "haql_learner/heuristic", "learner": "haql_learner/learner",
-                    "recorder": "haql_ros/recorder", "scene": "haql_learner/scene", "live": "haql_ros/live",
-                    **(executables or {})}
+        self.env = dict(
+            os.environ, ROS_DOMAIN_ID=str(domain_id), ROS_AUTOMATIC_DISCOVERY_RANGE="LOCALHOST", PYTHONUNBUFFERED="1"
+        )
+        self.exe = {
+            "simulator": "haql_sim/simulator",
+            "mcl": "haql_localization/mcl",
+            "heuristic": "haql_learner/heuristic",
+            "learner": "haql_learner/learner",
+            "recorder": "haql_ros/recorder",
+            "scene": "haql_learner/scene",
+            "live": "haql_ros/live",
+            **(executables or {}),
+        }
         self.procs: list[_Proc] = []
         self.recorder: _Proc | None = None
         self.scene: _Proc | None = None
@@ -217,19 +253,18 @@ class GraphRun:
         if self.live is None or self.live_reported or self.live.poll() is None:
             return ""
         self.live_reported = True
-        return (f"the live view exited with code {self.live.poll()}: {self.live.tail()} (the run goes on "
-                f"without it; log {self.live.log_path})")
+        return (
+            f"the live view exited with code {self.live.poll()}: {self.live.tail()} (the run goes on "
+            f"without it; log {self.live.log_path})"
+        )
 
-    def run_session(self, algorithm: str, session: int, seed: int, learner: dict, particles: int,
-                    timeout: float, map_yaml: str = "", geometry: dict | None = None, sim: dict | None = None,
-                    progress=None) -> None:
+    def run_session(self, algorithm: str, session: int, params: dict[str, dict], progress=None) -> None:
         """Start simulator, mcl, heuristic, learner for one session; wait for the learner; stop the group.
 
-        ``sim``: extra simulator parameters (SimConfig fields, e.g. ``translation_stop``); ``progress``: called
-        with the learner's progress line ``(episode, step, episodes_done, actions)`` while it runs.
+        ``params``: the nodes' parameters (:func:`session_parameters`); ``progress``: called with the learner's
+        progress line ``(episode, step, episodes_done, actions)`` while it runs.
         """
         tag = f"_{algorithm}_{session}"
-        params = session_parameters(algorithm, session, seed, learner, particles, timeout, map_yaml, geometry, sim)
         group = [self.start(name, params[name], tag) for name in ("simulator", "mcl", "heuristic")]
         lp = params["learner"]
         progress_file = self.log_dir / f"progress{tag}.txt"
@@ -243,14 +278,18 @@ class GraphRun:
                 rc = lrn.poll()
                 if rc is not None:
                     if rc != 0:
-                        raise LaunchError(f"node learner exited with code {rc} in {algorithm} session {session}: "
-                                          f"{lrn.tail()} (log {lrn.log_path})")
+                        raise LaunchError(
+                            f"node learner exited with code {rc} in {algorithm} session {session}: "
+                            f"{lrn.tail()} (log {lrn.log_path})"
+                        )
                     break
                 for p in group[:-1] + [q for q in (self.recorder, self.scene) if q is not None]:
                     rc = p.poll()
                     if rc is not None:
-                        raise LaunchError(f"node {p.name} exited with code {rc} during {algorithm} session "
-                                          f"{session}: {p.tail()} (log {p.log_path})")
+                        raise LaunchError(
+                            f"node {p.name} exited with code {rc} during {algorithm} session "
+                            f"{session}: {p.tail()} (log {p.log_path})"
+                        )
                 problem = self.live_problem()
                 if problem:
                     print(f"haql-launch: warning: {problem}", file=sys.stderr, flush=True)
@@ -283,14 +322,20 @@ class GraphRun:
         from haql_ros.mcap_writer import partial_path
 
         part = partial_path(self.bag, rec.p.pid)
-        how = (f"the recording is in {part}: haql-bag-recover {part}" if part.exists() else
-               f"no recording was left (see {rec.log_path})")
+        how = (
+            f"the recording is in {part}: haql-bag-recover {part}"
+            if part.exists()
+            else f"no recording was left (see {rec.log_path})"
+        )
         return f"the recorder failed (exit code {rc}: {rec.tail()}); {how}"
 
 
 def _parser() -> argparse.ArgumentParser:
-    p = argparse.ArgumentParser(prog="haql-launch", description="Run the Sec. 6.3 robot experiment as a ROS 2 "
-                                "node graph (separate processes) and record it to MCAP.")
+    p = argparse.ArgumentParser(
+        prog="haql-launch",
+        description="Run the Sec. 6.3 robot experiment as a ROS 2 "
+        "node graph (separate processes) and record it to MCAP.",
+    )
     p.add_argument("--algorithms", default="haql,q", help="comma-separated, run in this order (haql,q)")
     p.add_argument("--sessions", type=int, default=1, help="sessions per algorithm")
     p.add_argument("--first-session", type=int, default=0, help="index of the first session")
@@ -300,26 +345,51 @@ def _parser() -> argparse.ArgumentParser:
     p.add_argument("--overwrite", action="store_true", help="replace an existing bag")
     p.add_argument("--run-name", default="", help="run name (default robot_<UTC time>)")
     p.add_argument("--timeout", type=float, default=60.0, help="per-wait timeout of the learner (s)")
-    p.add_argument("--map", default="", help="map_server yaml of the arena (simulator and mcl; haql-grid's --map is "
-                   "an ASCII grid instead)")
-    p.add_argument("--translation-stop", choices=("contact", "turnable"), default="contact",
-                   help="simulator: AHEAD/BACK stop at contact (default, SimConfig.translation_stop) or while the "
-                   "robot can still turn (turnable)")
-    p.add_argument("--executable", action="append", default=[], metavar="NODE=PKG/EXE",
-                   help="use another executable for a node (simulator, mcl, heuristic, learner, recorder); "
-                   "PKG/EXE as ros2 run, or a .py file")
-    p.add_argument("--set", "--param", "--geometry", dest="set", action="append", default=[], metavar="NAME=VALUE",
-                   help="a learner node parameter (LearnerConfig field or node parameter, see the learner README) or "
-                   "a state grid / goal parameter of learner and heuristic (cells_x, cells_y, cell_size, "
-                   "heading_sectors, goal_x_min, goal_x_max, goal_y_min, goal_y_max), repeatable; --param and "
-                   "--geometry are older spellings of --set")
-    p.add_argument("--live", action="store_true", help="serve every topic live to the Foxglove app "
-                   "(Foxglove WebSocket protocol on ws://localhost:PORT; node haql_ros/live)")
+    p.add_argument(
+        "--map",
+        default="",
+        help="map_server yaml of the arena (simulator and mcl; haql-grid's --map is an ASCII grid instead)",
+    )
+    p.add_argument(
+        "--translation-stop",
+        choices=("contact", "turnable"),
+        default="contact",
+        help="simulator: AHEAD/BACK stop at contact (default, SimConfig.translation_stop) or while the "
+        "robot can still turn (turnable)",
+    )
+    p.add_argument(
+        "--executable",
+        action="append",
+        default=[],
+        metavar="NODE=PKG/EXE",
+        help="use another executable for a node (simulator, mcl, heuristic, learner, recorder); "
+        "PKG/EXE as ros2 run, or a .py file",
+    )
+    p.add_argument(
+        "--set",
+        "--param",
+        "--geometry",
+        dest="set",
+        action="append",
+        default=[],
+        metavar="NAME=VALUE",
+        help="a learner node parameter (LearnerConfig field or node parameter, see the learner README) or "
+        "a state grid / goal parameter of learner and heuristic (cells_x, cells_y, cell_size, "
+        "heading_sectors, goal_x_min, goal_x_max, goal_y_min, goal_y_max), repeatable; --param and "
+        "--geometry are older spellings of --set",
+    )
+    p.add_argument(
+        "--live",
+        action="store_true",
+        help="serve every topic live to the Foxglove app "
+        "(Foxglove WebSocket protocol on ws://localhost:PORT; node haql_ros/live)",
+    )
     p.add_argument("--live-port", type=int, default=8765, help="port of the live view (8765, Foxglove's default)")
     p.add_argument("--live-topics", default="", help="comma-separated topics for the live view (default: all)")
     p.add_argument("--no-scene", action="store_true", help="do not start the scene node (markers)")
-    p.add_argument("--no-progress", action="store_true", help="no progress bar (it is off anyway when stderr is "
-                   "not a terminal)")
+    p.add_argument(
+        "--no-progress", action="store_true", help="no progress bar (it is off anyway when stderr is not a terminal)"
+    )
     g = p.add_argument_group("learner (LearnerConfig: Bianchi et al. (2008), Sec. 6.3)")
     add_config_arguments(g, LearnerConfig, exclude=("algorithm",))
     return p
@@ -371,8 +441,10 @@ def _check_flags(a) -> tuple[list[str], dict, dict, dict]:
     for kv in a.executable:
         k, sep, v = kv.partition("=")
         if not sep or k not in ("simulator", "mcl", "heuristic", "learner", "recorder", "scene", "live"):
-            raise _Usage(f"--executable {kv!r}: expected NODE=PKG/EXE with NODE one of simulator, mcl, heuristic, "
-                         "learner, recorder, scene, live")
+            raise _Usage(
+                f"--executable {kv!r}: expected NODE=PKG/EXE with NODE one of simulator, mcl, heuristic, "
+                "learner, recorder, scene, live"
+            )
         exes[k] = v
     if a.live:
         if not 0 <= a.live_port <= 65535:
@@ -395,8 +467,11 @@ def main(argv=None) -> int:
     name = a.run_name or time.strftime("robot_%Y%m%d_%H%M%S", time.gmtime())
     bag = Path(a.bag) if a.bag else Path("bags") / f"{name}.mcap"
     if bag.exists() and not a.overwrite:
-        print(f"haql-launch: error: {bag} exists; refusing to overwrite a recording (choose another --bag or "
-              "--run-name, or pass --overwrite)", file=sys.stderr)
+        print(
+            f"haql-launch: error: {bag} exists; refusing to overwrite a recording (choose another --bag or "
+            "--run-name, or pass --overwrite)",
+            file=sys.stderr,
+        )
         return 2
     try:
         run = GraphRun(bag, bag.parent / f"{bag.stem}_logs", executables=exes, overwrite=a.overwrite)
@@ -420,16 +495,21 @@ def main(argv=None) -> int:
             topics = [t.strip() for t in a.live_topics.split(",") if t.strip()]
             run.start_live(a.live_port, topics)
             where = f"ws://localhost:{a.live_port}" if a.live_port else f"a free port (see {run.live.log_path})"
-            print(f"haql-launch: live view on {where} (Foxglove: Open connection, Foxglove WebSocket; layout "
-                  "docs/foxglove/haql_layout.json)", flush=True)
-        bar = RunProgress(len(algs) * a.sessions, int(learner.get("episodes", LearnerConfig.episodes)),
-                          enabled=not a.no_progress)
+            print(
+                f"haql-launch: live view on {where} (Foxglove: Open connection, Foxglove WebSocket; layout "
+                "docs/foxglove/haql_layout.json)",
+                flush=True,
+            )
+        bar = RunProgress(
+            len(algs) * a.sessions, int(learner.get("episodes", LearnerConfig.episodes)), enabled=not a.no_progress
+        )
         for alg in algs:
             for k in range(a.first_session, a.first_session + a.sessions):
                 t = time.perf_counter()
                 bar.start_session(f"{alg} {k}")
-                run.run_session(alg, k, a.seed, learner, a.particles, a.timeout, a.map, geometry,
-                                {"translation_stop": a.translation_stop}, progress=bar.update)
+                sim = {"translation_stop": a.translation_stop}
+                params = session_parameters(alg, k, a.seed, learner, a.particles, a.timeout, a.map, geometry, sim)
+                run.run_session(alg, k, params, progress=bar.update)
                 bar.end_session()
                 bar.write(f"haql-launch: {alg} session {k} done in {time.perf_counter() - t:.1f} s")
         bar.close()

@@ -23,8 +23,14 @@ __all__ = ["DEMO_GEOMETRY", "DEMO_MAP", "main"]
 DEMO_MAP = Path(__file__).resolve().parents[1] / "maps" / "demo_room.yaml"
 """The shipped 5 m x 5 m demo room (map_server yaml + pgm)."""
 
-DEMO_GEOMETRY = {"cells_x": 10, "cells_y": 10, "goal_x_min": 4.25, "goal_x_max": 4.75, "goal_y_min": 4.25,
-                 "goal_y_max": 4.75}
+DEMO_GEOMETRY = {
+    "cells_x": 10,
+    "cells_y": 10,
+    "goal_x_min": 4.25,
+    "goal_x_max": 4.75,
+    "goal_y_min": 4.25,
+    "goal_y_max": 4.75,
+}
 """State grid and goal region of the demo room (0.5 m cells, 16 sectors as in the paper)."""
 
 
@@ -39,8 +45,12 @@ def main(argv=None) -> int:
     p.add_argument("--run-name", default="", help="default main_<UTC time>")
     p.add_argument("--bags", default="bags", help="bag directory")
     p.add_argument("--overwrite", action="store_true", help="replace the bag of an existing --run-name")
-    p.add_argument("--arena", choices=("paper", "demo"), default="paper",
-                   help="paper: haql_sim's default 10 m arena of Sec. 6.3 (default); demo: the 5 m demo room")
+    p.add_argument(
+        "--arena",
+        choices=("paper", "demo"),
+        default="paper",
+        help="paper: haql_sim's default 10 m arena of Sec. 6.3 (default); demo: the 5 m demo room",
+    )
     p.add_argument("--live", action="store_true", help="serve the run live to the Foxglove app (haql-launch --live)")
     p.add_argument("--live-port", type=int, default=8765, help="port of the live view (8765)")
     p.add_argument("--no-progress", action="store_true", help="no progress bar (off anyway when not on a terminal)")
@@ -51,8 +61,11 @@ def main(argv=None) -> int:
     name = a.run_name or time.strftime("main_%Y%m%d_%H%M%S", time.gmtime())
     bag = Path(a.bags) / f"{name}.mcap"
     if bag.exists() and not a.overwrite:
-        print(f"haql-main: error: {bag} exists; refusing to overwrite a recording (choose another --run-name or "
-              "pass --overwrite)", file=sys.stderr)
+        print(
+            f"haql-main: error: {bag} exists; refusing to overwrite a recording (choose another --run-name or "
+            "pass --overwrite)",
+            file=sys.stderr,
+        )
         return 2
     extra = ["--overwrite"] if a.overwrite else []
     if a.live:
@@ -63,9 +76,27 @@ def main(argv=None) -> int:
         extra += ["--map", str(DEMO_MAP)]
         for k, v in DEMO_GEOMETRY.items():
             extra += ["--set", f"{k}={v}"]
-    code = launch(["--algorithms", "haql,q", "--sessions", "1", "--episodes", str(a.episodes),
-                   "--max-steps", str(a.max_steps), "--particles", str(a.particles), "--seed", str(a.seed),
-                   "--bag", str(bag), "--run-name", name, *extra])
+    code = launch(
+        [
+            "--algorithms",
+            "haql,q",
+            "--sessions",
+            "1",
+            "--episodes",
+            str(a.episodes),
+            "--max-steps",
+            str(a.max_steps),
+            "--particles",
+            str(a.particles),
+            "--seed",
+            str(a.seed),
+            "--bag",
+            str(bag),
+            "--run-name",
+            name,
+            *extra,
+        ]
+    )
     if code != 0:
         print(f"haql-main: the graph run failed (exit {code}); see the haql-launch message above", file=sys.stderr)
         return code
@@ -76,8 +107,10 @@ def main(argv=None) -> int:
         return 2
     print(f"haql-main: bag      {bag}")
     print(f"haql-main: report   {report}")
-    print(f"haql-main: figures  {report.parent}/fig21_visits_sketch.png, fig22_heuristic.png, "
-          "fig23_learning_curve.png, fig24_paths.png")
+    print(
+        f"haql-main: figures  {report.parent}/fig21_visits_sketch.png, fig22_heuristic.png, "
+        "fig23_learning_curve.png, fig24_paths.png"
+    )
     return 0
 
 

@@ -33,9 +33,14 @@ class RunProgress:
         if self.enabled:
             from tqdm import tqdm
 
-            self.bar = tqdm(total=sessions * episodes, unit="ep", desc="episodes", file=self.stream,
-                            dynamic_ncols=True, bar_format="{l_bar}{bar}| {n_fmt}/{total_fmt} episodes "
-                            "[{elapsed}<{remaining}{postfix}]")
+            self.bar = tqdm(
+                total=sessions * episodes,
+                unit="ep",
+                desc="episodes",
+                file=self.stream,
+                dynamic_ncols=True,
+                bar_format="{l_bar}{bar}| {n_fmt}/{total_fmt} episodes [{elapsed}<{remaining}{postfix}]",
+            )
 
     def start_session(self, label: str) -> None:
         """A session (``label``, e.g. ``haql 0``) starts."""
@@ -51,8 +56,11 @@ class RunProgress:
         total = self._actions_before + actions
         rate = total / max(time.monotonic() - self._t0, 1e-9)
         self.bar.n = self.sessions_done * self.episodes + done
-        self.bar.set_postfix_str(f"session {self.sessions_done + 1}/{self.sessions} ({self.label}), episode "
-                                 f"{episode}: {step} steps, {rate:.0f} actions/s", refresh=False)
+        self.bar.set_postfix_str(
+            f"session {self.sessions_done + 1}/{self.sessions} ({self.label}), episode "
+            f"{episode}: {step} steps, {rate:.0f} actions/s",
+            refresh=False,
+        )
         self.bar.refresh()
 
     def end_session(self) -> None:

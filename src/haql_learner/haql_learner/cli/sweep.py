@@ -32,8 +32,20 @@ from pathlib import Path
 import numpy as np
 from haql_core.cli_errors import cli_main
 from haql_core.provenance import git_commit, versions
-from haql_core.sweep import (Adapter, SweepError, SweepParam, check_settings, parse_params, point_id, points,
-                             run_sweep, summarize, table_rows, write_figures, write_table)
+from haql_core.sweep import (
+    Adapter,
+    SweepError,
+    SweepParam,
+    check_settings,
+    parse_params,
+    point_id,
+    points,
+    run_sweep,
+    summarize,
+    table_rows,
+    write_figures,
+    write_table,
+)
 
 from ..core.learner import LearnerConfig
 from ..core.results import session_path, write_session
@@ -49,6 +61,7 @@ HEURISTIC_ONLY = ("eta", "visit_threshold", "min_moves", "heuristic_connectivity
 def _learner_check(base: dict, name: str):
     def check(v):
         LearnerConfig.from_dict({**base, name: v})
+
     return check
 
 
@@ -59,14 +72,22 @@ def robot_params(base_learner: dict) -> dict[str, SweepParam]:
         if f == "algorithm":
             continue
         kind = type(default)
-        table[f] = SweepParam(f, kind, _learner_check(base_learner, f),
-                              choices=(4, 8) if f == "heuristic_connectivity" else
-                              ("order", "wall") if f == "heuristic_tie_break" else (),
-                              heuristic_only=f in HEURISTIC_ONLY)
+        table[f] = SweepParam(
+            f,
+            kind,
+            _learner_check(base_learner, f),
+            choices=(4, 8)
+            if f == "heuristic_connectivity"
+            else ("order", "wall")
+            if f == "heuristic_tie_break"
+            else (),
+            heuristic_only=f in HEURISTIC_ONLY,
+        )
 
     def positive(v):
         if v < 1:
             raise ValueError("must be >= 1")
+
     table["particles"] = SweepParam("particles", int, positive)
     table["translation_stop"] = SweepParam("translation_stop", str, choices=("contact", "turnable"))
     return table
@@ -76,8 +97,9 @@ def _prefix_task(task: dict) -> bytes:
     """HAQL episodes 1 .. acceleration_episode - 1 of one session; the checkpoint file's bytes."""
     k, seed = int(task["session"]), int(task["seed"])
     lss, sim_seed, mcl_seed = robot_session_seeds(seed, k)
-    cfg = LearnerConfig.from_dict({**task["learner"], "algorithm": "haql",
-                                   "episodes": task["learner"]["acceleration_episode"] - 1})
+    cfg = LearnerConfig.from_dict(
+        {**task["learner"], "algorithm": "haql", "episodes": task["learner"]["acceleration_episode"] - 1}
+    )
     env = make_environment(task["env"], sim_seed, mcl_seed, task["particles"], task["map_yaml"], sim=task["sim"])
     with tempfile.TemporaryDirectory() as tmp:
         ck = Path(tmp) / "prefix.npz"
@@ -98,8 +120,11 @@ def _atomic_bytes(path: Path, data: bytes) -> None:
 
 def _steps_of(js: Path) -> dict:
     doc = json.loads(js.read_text())
-    return {"algorithm": doc["algorithm"], "steps": [int(e["steps"]) for e in doc["episodes"]],
-            "truncated": [bool(e["truncated"]) for e in doc["episodes"]]}
+    return {
+        "algorithm": doc["algorithm"],
+        "steps": [int(e["steps"]) for e in doc["episodes"]],
+        "truncated": [bool(e["truncated"]) for e in doc["episodes"]],
+    }
 
 
 @dataclass
@@ -118,9 +143,17 @@ class RobotSweep(Adapter):
         s = self.settings
         learner = {**s["learner"], **{n: v for n, v in point.items() if n in s["learner"]}}
         sim = {**s["sim"], **({"translation_stop": point["translation_stop"]} if "translation_stop" in point else {})}
-        return {"root": str(root) if root else None, "algorithm": algorithm, "session": k, "seed": s["seed"],
-                "env": s["env"], "particles": point.get("particles", s["particles"]), "map_yaml": s["map"],
-                "learner": learner, "sim": sim}
+        return {
+            "root": str(root) if root else None,
+            "algorithm": algorithm,
+            "session": k,
+            "seed": s["seed"],
+            "env": s["env"],
+            "particles": point.get("particles", s["particles"]),
+            "map_yaml": s["map"],
+            "learner": learner,
+            "sim": sim,
+        }
 
     def episodes_that_matter(self, point: dict) -> tuple[int, int]:
         """Table III's episodes: acceleration_episode to 4 later (5-9 with the defaults)."""
@@ -147,14 +180,19 @@ class RobotSweep(Adapter):
         if "q" in self.settings["algorithms"]:
             for k in sessions:
                 t = self._task({}, "q", k, out / "shared")
-                if not (session_path(out / "shared", "q", k).exists()
-                        and not check_session(out / "shared", "q", k, driver._expected_meta(t))):
+                if not (
+                    session_path(out / "shared", "q", k).exists()
+                    and not check_session(out / "shared", "q", k, driver._expected_meta(t))
+                ):
                     jobs.append(("q", k, t))
         if not jobs:
             return
-        print(f"{PROG}: {len(jobs)} shared task(s) first: HAQL episodes 1-"
-              f"{self.settings['learner']['acceleration_episode'] - 1} checkpoints and Q-learning sessions",
-              file=sys.stderr, flush=True)
+        print(
+            f"{PROG}: {len(jobs)} shared task(s) first: HAQL episodes 1-"
+            f"{self.settings['learner']['acceleration_episode'] - 1} checkpoints and Q-learning sessions",
+            file=sys.stderr,
+            flush=True,
+        )
         bar = tqdm(total=len(jobs), unit="task", desc="shared", disable=not sys.stderr.isatty())
         try:
             for job, res in ray_imap(_shared_job, jobs, name=lambda j: f"{j[0]} of session {j[1]}"):
@@ -189,8 +227,10 @@ class RobotSweep(Adapter):
                 pass  # stored by an interrupted run of this trial
             elif alg == "haql" and self.heuristic_only:
                 if ("prefix", k) in (self.failures or {}):
-                    raise RuntimeError(f"episode-{task['learner']['acceleration_episode'] - 1} checkpoint of "
-                                       f"session {k} failed: {self.failures[('prefix', k)]}")
+                    raise RuntimeError(
+                        f"episode-{task['learner']['acceleration_episode'] - 1} checkpoint of "
+                        f"session {k} failed: {self.failures[('prefix', k)]}"
+                    )
                 self._branch(task, out / "prefixes" / f"haql_{k:03d}.npz")
                 ran += 1
             else:
@@ -210,14 +250,23 @@ class RobotSweep(Adapter):
             ck = Path(tmp) / "branch.npz"
             shutil.copy(prefix, ck)
             try:
-                res = run_session(env, cfg, np.random.default_rng(lss), session=k, record_paths=(5,),
-                                  checkpoint=ck, resume=True)
+                res = run_session(
+                    env, cfg, np.random.default_rng(lss), session=k, record_paths=(5,), checkpoint=ck, resume=True
+                )
             finally:
                 if hasattr(env, "close"):
                     env.close()
-        meta = {"seed": seed, "sim_seed": sim_seed, "mcl_seed": mcl_seed, "env": task["env"],
-                "particles": task["particles"], "learner": asdict(cfg), "sim": task["sim"],
-                "wall_seconds": time.perf_counter() - t0, "branched_from": str(prefix.name)}
+        meta = {
+            "seed": seed,
+            "sim_seed": sim_seed,
+            "mcl_seed": mcl_seed,
+            "env": task["env"],
+            "particles": task["particles"],
+            "learner": asdict(cfg),
+            "sim": task["sim"],
+            "wall_seconds": time.perf_counter() - t0,
+            "branched_from": str(prefix.name),
+        }
         write_session(Path(task["root"]), "haql", k, res, meta)
 
 
@@ -252,8 +301,11 @@ def _link(src: Path, dst: Path) -> None:
 def _parser() -> argparse.ArgumentParser:
     from haql_core.experiments import reproduce_cli
 
-    p = argparse.ArgumentParser(prog=PROG, description="Parameter sweeps on Ray Tune (issue 16): a grid of "
-                                "parameter values x sessions, resumable, one tidy table, a figure per parameter.")
+    p = argparse.ArgumentParser(
+        prog=PROG,
+        description="Parameter sweeps on Ray Tune (issue 16): a grid of "
+        "parameter values x sessions, resumable, one tidy table, a figure per parameter.",
+    )
     sub = p.add_subparsers(dest="kind", required=True)
     r = sub.add_parser("robot", help="the robot experiment of Sec. 6.3 (in-process driver)")
     r.add_argument("--sessions", type=int, default=30, help="sessions per point and algorithm (30)")
@@ -264,16 +316,33 @@ def _parser() -> argparse.ArgumentParser:
     reproduce_cli._add_arguments(g)
     g.set_defaults(out=Path("results/sweep_grid"))
     for q in (r, g):
-        q.add_argument("--param", action="append", default=[], metavar="NAME=V1,V2,...",
-                       help="a swept setting and its values (repeatable); the grid of all combinations is run")
-        q.add_argument("--report", default="", metavar="POINT",
-                       help="also write the Table III / Sec. 6.2 report of one point, e.g. eta=5")
+        q.add_argument(
+            "--param",
+            action="append",
+            default=[],
+            metavar="NAME=V1,V2,...",
+            help="a swept setting and its values (repeatable); the grid of all combinations is run",
+        )
+        q.add_argument(
+            "--report",
+            default="",
+            metavar="POINT",
+            help="also write the Table III / Sec. 6.2 report of one point, e.g. eta=5",
+        )
         q.add_argument("--retry-failed", action="store_true", help="run the trials that failed before again")
         if q is r:
-            q.add_argument("--workers", type=int, default=os.cpu_count() or 1,
-                           help="CPUs of the local Ray instance (not used with --ray-address)")
-            q.add_argument("--ray-address", default=None, metavar="ADDRESS|auto",
-                           help="a running Ray cluster ('auto' or HOST:PORT); default: a local Ray instance")
+            q.add_argument(
+                "--workers",
+                type=int,
+                default=os.cpu_count() or 1,
+                help="CPUs of the local Ray instance (not used with --ray-address)",
+            )
+            q.add_argument(
+                "--ray-address",
+                default=None,
+                metavar="ADDRESS|auto",
+                help="a running Ray cluster ('auto' or HOST:PORT); default: a local Ray instance",
+            )
             q.add_argument("--no-progress", action="store_true", help="no progress bar")
     return p
 
@@ -296,9 +365,13 @@ def _robot(a) -> tuple[Adapter, dict, list[dict]]:
     except driver.UsageError as exc:
         raise SweepError(str(exc)) from None
     params = parse_params(a.param, robot_params(learner))
-    settings = {"kind": "robot", "params": {k: list(v) for k, v in params.items()}, "sessions": a.sessions,
-                "algorithms": algs, "seed": a.seed, "env": a.env, "particles": a.particles, "map": a.map,
-                "learner": learner, "sim": driver._sim_dict(a)}
+    settings = {
+        "kind": "robot",
+        "params": {k: list(v) for k, v in params.items()},
+        "sessions": a.sessions,
+        "algorithms": algs,
+        **driver.run_settings(a, learner),
+    }
     adapter = RobotSweep(kind="robot", out=str(Path(a.out).resolve()), settings=settings, names=tuple(params))
     return adapter, params, settings
 
@@ -309,10 +382,19 @@ def _report_robot(adapter: RobotSweep, point: dict, out: Path) -> Path:
     root = out / "points" / point_id(point)
     s = adapter.settings
     t = adapter._task(point, "haql", 0, root)
-    config = {"command": "haql-sweep robot (point " + point_id(point) + ")", "sessions": s["sessions"],
-              "algorithms": s["algorithms"], "seed": s["seed"], "env": s["env"], "particles": t["particles"],
-              "map": s["map"], "learner": t["learner"], "sim": t["sim"], "git_commit": git_commit(),
-              "versions": versions()}
+    config = {
+        "command": "haql-sweep robot (point " + point_id(point) + ")",
+        "sessions": s["sessions"],
+        "algorithms": s["algorithms"],
+        "seed": s["seed"],
+        "env": s["env"],
+        "particles": t["particles"],
+        "map": s["map"],
+        "learner": t["learner"],
+        "sim": t["sim"],
+        "git_commit": git_commit(),
+        "versions": versions(),
+    }
     (root / "config.json").write_text(json.dumps(config, indent=1))
     return analyze_path(root, root / "report")
 
@@ -324,11 +406,11 @@ def _check_point(text: str, params: dict, table_names) -> dict:
         name = name.strip().replace("-", "_")
         if name not in params:
             raise SweepError(f"--report {text}: {name!r} is not a swept parameter ({', '.join(params)})")
-        match = [v for v in params[name] if str(v) == value.strip() or (isinstance(v, float) and
-                 _float_eq(v, value))]
+        match = [v for v in params[name] if str(v) == value.strip() or (isinstance(v, float) and _float_eq(v, value))]
         if not match:
-            raise SweepError(f"--report {text}: {name}={value} is not a value of the sweep "
-                             f"({', '.join(map(str, params[name]))})")
+            raise SweepError(
+                f"--report {text}: {name}={value} is not a value of the sweep ({', '.join(map(str, params[name]))})"
+            )
         want[name] = match[0]
     if set(want) != set(params):
         raise SweepError(f"--report {text}: give a value for every swept parameter ({', '.join(params)})")
@@ -359,14 +441,24 @@ def run(a) -> int:
     check_settings(out, settings)
     trials = [{"point": pt, "session": k} for pt in points(params) for k in range(sessions)]
     n_pts = len(trials) // sessions
-    print(f"{PROG}: {adapter.kind} sweep, {n_pts} point(s) x {sessions} sessions = {len(trials)} trials "
-          f"into {out}", flush=True)
+    print(
+        f"{PROG}: {adapter.kind} sweep, {n_pts} point(s) x {sessions} sessions = {len(trials)} trials into {out}",
+        flush=True,
+    )
     try:
-        results, timing = run_sweep(adapter, trials, retry_failed=a.retry_failed, progress=not a.no_progress,
-                                    address=a.ray_address, workers=a.workers)
+        results, timing = run_sweep(
+            adapter,
+            trials,
+            retry_failed=a.retry_failed,
+            progress=not a.no_progress,
+            address=a.ray_address,
+            workers=a.workers,
+        )
     except KeyboardInterrupt:
-        print(f"{PROG}: interrupted; finished trials are kept in {out}/tune, rerun the same command to resume",
-              file=sys.stderr)
+        print(
+            f"{PROG}: interrupted; finished trials are kept in {out}/tune, rerun the same command to resume",
+            file=sys.stderr,
+        )
         return 130
     names = list(params)
     rows = table_rows(adapter, results, names)
@@ -379,28 +471,46 @@ def run(a) -> int:
     failed = [r for r in results if r["status"] == "error"]
     unfinished = [r for r in results if r["status"] == "unfinished"]
     for r in failed:
-        print(f"{PROG}: error: trial {point_id(r['trial']['point'])} session {r['trial']['session']} failed: "
-              f"{r['error']}", file=sys.stderr)
-    timing.update(trials=len(trials), ok=len(results) - len(failed) - len(unfinished), failed=len(failed),
-                  unfinished=len(unfinished))
+        print(
+            f"{PROG}: error: trial {point_id(r['trial']['point'])} session {r['trial']['session']} failed: "
+            f"{r['error']}",
+            file=sys.stderr,
+        )
+    timing.update(
+        trials=len(trials),
+        ok=len(results) - len(failed) - len(unfinished),
+        failed=len(failed),
+        unfinished=len(unfinished),
+    )
     with open(out / "runs.jsonl", "a") as f:
-        f.write(json.dumps({"started_utc": time.strftime("%Y-%m-%dT%H:%M:%SZ", time.gmtime()),
-                            "argv": sys.argv[1:], **timing}) + "\n")
+        f.write(
+            json.dumps(
+                {"started_utc": time.strftime("%Y-%m-%dT%H:%M:%SZ", time.gmtime()), "argv": sys.argv[1:], **timing}
+            )
+            + "\n"
+        )
     for s in summary:
-        print(f"  {s['point']:<28} {s['algorithm'] + (' ' + s['configuration'] if s['configuration'] else ''):<28}"
-              f" episodes {s['episodes']}: {s['mean_steps']:10.1f} steps  "
-              f"[{s['ci_low']:.1f}, {s['ci_high']:.1f}]  n={s['sessions']}")
-    print(f"{PROG}: {timing['ok']} of {len(trials)} trials done ({timing['failed']} failed, "
-          f"{timing['unfinished']} unfinished; {timing['trials_run_now']} trials run now) in "
-          f"{timing['seconds']:.0f} s (Ray start {timing['ray_startup_seconds']:.1f} s, shared "
-          f"{timing['prepare_seconds']:.0f} s, trials {timing['tune_seconds']:.0f} s on {timing['ray_cpus']:g} CPUs); "
-          f"table {files[0]}, figures {', '.join(str(f) for f in figs)}")
+        print(
+            f"  {s['point']:<28} {s['algorithm'] + (' ' + s['configuration'] if s['configuration'] else ''):<28}"
+            f" episodes {s['episodes']}: {s['mean_steps']:10.1f} steps  "
+            f"[{s['ci_low']:.1f}, {s['ci_high']:.1f}]  n={s['sessions']}"
+        )
+    print(
+        f"{PROG}: {timing['ok']} of {len(trials)} trials done ({timing['failed']} failed, "
+        f"{timing['unfinished']} unfinished; {timing['trials_run_now']} trials run now) in "
+        f"{timing['seconds']:.0f} s (Ray start {timing['ray_startup_seconds']:.1f} s, shared "
+        f"{timing['prepare_seconds']:.0f} s, trials {timing['tune_seconds']:.0f} s on {timing['ray_cpus']:g} CPUs); "
+        f"table {files[0]}, figures {', '.join(str(f) for f in figs)}"
+    )
     if point is not None:
         pid = point_id(point)
         missing = [r for r in results if point_id(r["trial"]["point"]) == pid and r["status"] != "ok"]
         if missing:
-            print(f"{PROG}: error: --report {pid}: {len(missing)} trial(s) of this point are not done "
-                  f"(sessions {', '.join(str(r['trial']['session']) for r in missing)})", file=sys.stderr)
+            print(
+                f"{PROG}: error: --report {pid}: {len(missing)} trial(s) of this point are not done "
+                f"(sessions {', '.join(str(r['trial']['session']) for r in missing)})",
+                file=sys.stderr,
+            )
             return 1
         if a.kind == "robot":
             rep = _report_robot(adapter, point, out)

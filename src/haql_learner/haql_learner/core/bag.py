@@ -49,8 +49,11 @@ def iter_messages(path: Path, topics: list[str] | None = None):
             summary = reader.get_summary() if topics is None else None
             if summary is not None:
                 wanted = {_STEP, _SUMMARY, _HEURISTIC, _GRID}
-                topics = [c.topic for c in summary.channels.values()
-                          if c.schema_id in summary.schemas and summary.schemas[c.schema_id].name in wanted]
+                topics = [
+                    c.topic
+                    for c in summary.channels.values()
+                    if c.schema_id in summary.schemas and summary.schemas[c.schema_id].name in wanted
+                ]
             yield from reader.iter_decoded_messages(topics=topics)
     except ValueError as exc:
         if str(exc).startswith(str(path)):
@@ -61,10 +64,14 @@ def iter_messages(path: Path, topics: list[str] | None = None):
     except Exception as exc:  # noqa: BLE001 - mcap raises many types for truncated/corrupt files
         msg = str(exc).splitlines()[0][:160] if str(exc) else ""
         if summary is not None:  # a complete file (summary read) whose messages do not decode
-            raise ValueError(f"{path}: complete MCAP file, but its messages do not decode with the schemas it names "
-                             f"({type(exc).__name__}: {msg}); a foreign bag or another version of haql_msgs?") from None
-        raise ValueError(f"{path}: truncated or corrupt MCAP bag ({type(exc).__name__}: {msg}); a recording cut "
-                         f"off by a crash is rebuilt by: haql-bag-recover {path}") from None
+            raise ValueError(
+                f"{path}: complete MCAP file, but its messages do not decode with the schemas it names "
+                f"({type(exc).__name__}: {msg}); a foreign bag or another version of haql_msgs?"
+            ) from None
+        raise ValueError(
+            f"{path}: truncated or corrupt MCAP bag ({type(exc).__name__}: {msg}); a recording cut "
+            f"off by a crash is rebuilt by: haql-bag-recover {path}"
+        ) from None
 
 
 def load_bag(path: Path, path_episodes=(5,)) -> RunData:
@@ -100,12 +107,18 @@ def load_bag(path: Path, path_episodes=(5,)) -> RunData:
                 paths.setdefault(key, []).append((int(msg.step), e.x, e.y, e.theta, g.x, g.y, g.theta))
         elif name == _SUMMARY:
             key = (msg.algorithm, int(msg.session), int(msg.episode))
-            summaries[key] = {"algorithm": msg.algorithm, "session": int(msg.session), "episode": int(msg.episode),
-                              "steps": int(msg.steps), "total_reward": float(msg.total_reward),
-                              "reached_goal": bool(msg.reached_goal), "truncated": bool(msg.truncated),
-                              "heuristic_active": bool(msg.heuristic_active),
-                              "ground_truth_in_goal": bool(msg.ground_truth_in_goal),
-                              "wall_seconds": float(msg.wall_seconds)}
+            summaries[key] = {
+                "algorithm": msg.algorithm,
+                "session": int(msg.session),
+                "episode": int(msg.episode),
+                "steps": int(msg.steps),
+                "total_reward": float(msg.total_reward),
+                "reached_goal": bool(msg.reached_goal),
+                "truncated": bool(msg.truncated),
+                "heuristic_active": bool(msg.heuristic_active),
+                "ground_truth_in_goal": bool(msg.ground_truth_in_goal),
+                "wall_seconds": float(msg.wall_seconds),
+            }
             start = getattr(msg, "start_ground_truth", None)  # absent in bags of older versions
             if start is not None:
                 summaries[key]["start_truth"] = (float(start.x), float(start.y), float(start.theta))
@@ -116,17 +129,24 @@ def load_bag(path: Path, path_episodes=(5,)) -> RunData:
             rows, cols = int(msg.rows), int(msg.cols)
             data.grid = (float(msg.cell_size), float(msg.origin_x), float(msg.origin_y))
             key = ("haql", last_haql_session if last_haql_session is not None else 0)
-            data.heuristics[key] = (np.asarray(msg.direction, dtype=np.float64).reshape(rows, cols),
-                                    np.asarray(msg.iteration, dtype=np.int64).reshape(rows, cols),
-                                    np.asarray(bytearray(msg.sketch) if isinstance(msg.sketch, (bytes, bytearray))
-                                               else msg.sketch, dtype=np.uint8).reshape(rows, cols) > 0)
+            data.heuristics[key] = (
+                np.asarray(msg.direction, dtype=np.float64).reshape(rows, cols),
+                np.asarray(msg.iteration, dtype=np.int64).reshape(rows, cols),
+                np.asarray(
+                    bytearray(msg.sketch) if isinstance(msg.sketch, (bytes, bytearray)) else msg.sketch, dtype=np.uint8
+                ).reshape(rows, cols)
+                > 0,
+            )
             if visits_latest is not None and visits_latest.shape == (rows, cols):
                 data.visits[key] = visits_latest
         elif name == _GRID and channel.topic.rstrip("/").split("/")[-1] == "map":
             info = msg.info
             occ = np.asarray(msg.data, dtype=np.int16).reshape(int(info.height), int(info.width))
-            data.walls = (occ != 0, float(info.resolution),
-                          (float(info.origin.position.x), float(info.origin.position.y)))
+            data.walls = (
+                occ != 0,
+                float(info.resolution),
+                (float(info.origin.position.x), float(info.origin.position.y)),
+            )
         elif name == _GRID and channel.topic.rstrip("/").endswith("visits"):
             info = msg.info
             visits_latest = np.asarray(msg.data, dtype=np.int64).reshape(int(info.height), int(info.width))
@@ -148,30 +168,37 @@ def load_bag(path: Path, path_episodes=(5,)) -> RunData:
         data.paths[key] = np.asarray([p[1:] for p in pts], dtype=np.float64)
     if visits_latest is not None and not data.visits:
         data.visits[("haql", last_haql_session or 0)] = visits_latest
-    data.notes += _missing_topics(path, seen, last_haql_session is not None, visits_latest is not None,
-                                  data.walls is not None)
+    data.notes += _missing_topics(
+        path, seen, last_haql_session is not None, visits_latest is not None, data.walls is not None
+    )
     return data
 
 
-_FIELDS = {_STEP: ("algorithm", "session", "episode", "step", "estimate", "ground_truth"),
-           _SUMMARY: ("algorithm", "session", "episode", "steps", "reached_goal"),
-           _HEURISTIC: ("rows", "cols", "direction", "iteration", "sketch")}
+_FIELDS = {
+    _STEP: ("algorithm", "session", "episode", "step", "estimate", "ground_truth"),
+    _SUMMARY: ("algorithm", "session", "episode", "steps", "reached_goal"),
+    _HEURISTIC: ("rows", "cols", "direction", "iteration", "sketch"),
+}
 
 
 def _require_fields(path: Path, schema: str, msg) -> None:
     """A message named like ours must have our fields (a foreign bag can reuse the names)."""
     missing = [f for f in _FIELDS.get(schema, ()) if not hasattr(msg, f)]
     if missing:
-        raise ValueError(f"{path}: {schema} messages lack {', '.join(missing)}: a foreign definition of the type "
-                         "(not a bag of this haql_msgs)")
+        raise ValueError(
+            f"{path}: {schema} messages lack {', '.join(missing)}: a foreign definition of the type "
+            "(not a bag of this haql_msgs)"
+        )
 
 
 def _missing_topics(path: Path, seen: set, haql: bool, visits: bool, walls: bool) -> list[str]:
     """Report lines naming the topics a robot-run bag should hold but ``path`` does not."""
     missing = []
     if _SUMMARY not in seen:
-        missing.append("episode_summary (haql_msgs/msg/EpisodeSummary): episode rows rebuilt from learning_step; "
-                       "the last episode of each session is not counted")
+        missing.append(
+            "episode_summary (haql_msgs/msg/EpisodeSummary): episode rows rebuilt from learning_step; "
+            "the last episode of each session is not counted"
+        )
     if _STEP not in seen:
         missing.append("learning_step (haql_msgs/msg/LearningStep): no paths (Fig 24)")
     if haql and _HEURISTIC not in seen:

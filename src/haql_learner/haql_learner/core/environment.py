@@ -63,8 +63,16 @@ class IdealizedRobot:
         action_seconds: simulated duration of one action (for stamps only).
     """
 
-    def __init__(self, rng: np.random.Generator, size=(10.0, 10.0), walls=(), radius: float = 0.2,
-                 step_length: float = 0.5, turn_angle: float = 0.35, action_seconds: float = 2.0):
+    def __init__(
+        self,
+        rng: np.random.Generator,
+        size=(10.0, 10.0),
+        walls=(),
+        radius: float = 0.2,
+        step_length: float = 0.5,
+        turn_angle: float = 0.35,
+        action_seconds: float = 2.0,
+    ):
         """Room geometry and action parameters; the robot is placed by :meth:`reset`."""
         self.rng = rng
         self.size = (float(size[0]), float(size[1]))

@@ -41,8 +41,17 @@ def _draw_walls(ax, data: RunData) -> None:
         return
     occ, res, (ox, oy) = data.walls
     img = np.ma.masked_where(~occ, occ.astype(float))
-    ax.imshow(img, origin="lower", cmap="Reds", vmin=0, vmax=1.5, alpha=0.8, interpolation="nearest",
-              extent=(ox, ox + occ.shape[1] * res, oy, oy + occ.shape[0] * res), zorder=1)
+    ax.imshow(
+        img,
+        origin="lower",
+        cmap="Reds",
+        vmin=0,
+        vmax=1.5,
+        alpha=0.8,
+        interpolation="nearest",
+        extent=(ox, ox + occ.shape[1] * res, oy, oy + occ.shape[0] * res),
+        zorder=1,
+    )
 
 
 def _goal_patch(data: RunData):
@@ -69,8 +78,9 @@ def fig21_visits_sketch(data: RunData, out: Path) -> Path | None:
         fig.colorbar(im, ax=axes[0], label="log(1 + visits)")
     axes[0].set_title("visits per cell (whole session)")
     if sketch is not None:
-        axes[1].imshow(sketch.astype(float), origin="lower", cmap="gray_r", vmin=0, vmax=1,
-                       extent=_extent(sketch.shape, data))
+        axes[1].imshow(
+            sketch.astype(float), origin="lower", cmap="gray_r", vmin=0, vmax=1, extent=_extent(sketch.shape, data)
+        )
     axes[1].set_title("map sketch when the heuristic was built (black = in sketch)")
     for ax in axes:
         ax.set_xlabel("x (m)")
@@ -95,8 +105,16 @@ def fig22_heuristic(data: RunData, out: Path) -> Path | None:
     fig, ax = plt.subplots(figsize=(5.5, 5.5))
     ax.imshow(sketch.astype(float), origin="lower", cmap="Greys", vmin=0, vmax=3, extent=_extent(sketch.shape, data))
     _draw_walls(ax, data)
-    ax.quiver(xs[ok], ys[ok], np.cos(direction[ok]), np.sin(direction[ok]), angles="xy", scale_units="xy",
-              scale=1.5 / cell, width=0.004)
+    ax.quiver(
+        xs[ok],
+        ys[ok],
+        np.cos(direction[ok]),
+        np.sin(direction[ok]),
+        angles="xy",
+        scale_units="xy",
+        scale=1.5 / cell,
+        width=0.004,
+    )
     ax.add_patch(_goal_patch(data))
     x0, x1, y0, y1 = _extent(direction.shape, data)
     ax.set_xlim(x0, x1)
@@ -152,8 +170,14 @@ def fig24_paths(data: RunData, out: Path, episode: int = 5) -> Path | None:
         ax.plot(p[:, 0], p[:, 1], lw=0.7, color="tab:blue", alpha=0.7, label="MCL estimate")
         opt = data.optimal_paths.get((int(key[1]), episode))
         if opt is not None:
-            ax.plot(opt[:, 0], opt[:, 1], lw=1.4, color="tab:green", ls="--",
-                    label=f"optimal, noise-free ({len(opt) - 1} actions)")
+            ax.plot(
+                opt[:, 0],
+                opt[:, 1],
+                lw=1.4,
+                color="tab:green",
+                ls="--",
+                label=f"optimal, noise-free ({len(opt) - 1} actions)",
+            )
         ax.plot(p[0, 3], p[0, 4], "go", label="start")
         ax.add_patch(_goal_patch(data))
         x0, x1, y0, y1 = _arena_extent(data)

@@ -104,8 +104,9 @@ def heuristic_backpropagation_cells(passable: np.ndarray, goal_cells: list[int],
     return (hp.policy.astype(np.int64).reshape(ny, nx), hp.iteration.astype(np.int64).reshape(ny, nx))
 
 
-def heuristic_backpropagation_cells_weighted(passable: np.ndarray, goal_cells: list[int], cells_x: int,
-                                      connectivity: int = 8, tie_key: np.ndarray | None = None):
+def heuristic_backpropagation_cells_weighted(
+    passable: np.ndarray, goal_cells: list[int], cells_x: int, connectivity: int = 8, tie_key: np.ndarray | None = None
+):
     """Cost-weighted Heuristic Backpropagation over the cells (Sec. 4.2; module docstring).
 
     Args:
@@ -135,8 +136,13 @@ def heuristic_backpropagation_cells_weighted(passable: np.ndarray, goal_cells: l
         next_state[ok, d] = ((iy + dy) * cells_x + (ix + dx))[ok]
     cost = np.array([1.0] * 4 + [math.sqrt(2.0)] * (len(offsets) - 4))
     known = passable.reshape(n, 4).any(axis=1)
-    hp = heuristic_backpropagation_weighted(next_state, cost, sorted({int(c) for c in goal_cells}), known=known,
-                                            tie_key=None if tie_key is None else np.asarray(tie_key).reshape(n))
+    hp = heuristic_backpropagation_weighted(
+        next_state,
+        cost,
+        sorted({int(c) for c in goal_cells}),
+        known=known,
+        tie_key=None if tie_key is None else np.asarray(tie_key).reshape(n),
+    )
     return hp.policy.reshape(ny, nx), hp.iteration.reshape(ny, nx)
 
 
@@ -186,8 +192,14 @@ class RobotHeuristic:
         return int(self.policy[state])
 
 
-def build_robot_heuristic(structure: StructureFromExploration, goal: GoalRegion, visit_threshold: float,
-                          min_moves: int = 1, connectivity: int = 8, tie_break: str = "wall") -> RobotHeuristic:
+def build_robot_heuristic(
+    structure: StructureFromExploration,
+    goal: GoalRegion,
+    visit_threshold: float,
+    min_moves: int = 1,
+    connectivity: int = 8,
+    tie_break: str = "wall",
+) -> RobotHeuristic:
     """Heuristics from Exploration for the robot: sketch -> move graph -> Heuristic Backpropagation.
 
     Args:
@@ -228,5 +240,6 @@ def build_robot_heuristic(structure: StructureFromExploration, goal: GoalRegion,
         iy, ix = divmod(g, cx)
         x, y = sp.cell_centre(g)
         direction[iy, ix] = math.atan2(gy - y, gx - x) if (x, y) != (gx, gy) else 0.0
-    return RobotHeuristic(space=sp, direction=direction, iteration=iteration, sketch=sketch,
-                          goal_cells=list(goal_cells))
+    return RobotHeuristic(
+        space=sp, direction=direction, iteration=iteration, sketch=sketch, goal_cells=list(goal_cells)
+    )

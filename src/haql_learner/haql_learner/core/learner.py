@@ -35,31 +35,56 @@ class LearnerConfig:
 
     algorithm: str = config_field("haql", "'q' (Q-learning) or 'haql'")
     episodes: int = config_field(10, "episodes per session (10 in the paper)", 1, 10**9)
-    acceleration_episode: int = config_field(5, "first episode that uses the heuristic (5: 'from the 5th episode "
-                                             "onwards'); the heuristic is built at the end of the episode before it",
-                                             2, 10**9)
+    acceleration_episode: int = config_field(
+        5,
+        "first episode that uses the heuristic (5: 'from the 5th episode "
+        "onwards'); the heuristic is built at the end of the episode before it",
+        2,
+        10**9,
+    )
     alpha: float = config_field(0.1, "learning rate alpha of Eq. (4) (0.1)", 0.0, 1.0, lo_open=True)
-    gamma: float = config_field(0.99, "discount factor gamma of Eq. (4) (0.99); 1 is refused: without discounting "
-                                "Q grows without bound over capped, non-terminal episodes", 0.0, 1.0, hi_open=True)
-    epsilon: float = config_field(0.1, "exploration rate, 1 - p in Eq. (10) (0.1, 'exploration rate of 10%')",
-                                  0.0, 1.0)
-    eta: float = config_field(5.0, "heuristic margin eta of Eq. (11)/(12); not given for Sec. 6.3 (the grid "
-                              "experiments use 1): 5 because one update moves Q by about alpha*|r| = 1 (README: "
-                              "eta = 1 is used up after one visit, eta >= 20 immobilises the robot against walls)",
-                              0.0, 1e6)
+    gamma: float = config_field(
+        0.99,
+        "discount factor gamma of Eq. (4) (0.99); 1 is refused: without discounting "
+        "Q grows without bound over capped, non-terminal episodes",
+        0.0,
+        1.0,
+        hi_open=True,
+    )
+    epsilon: float = config_field(0.1, "exploration rate, 1 - p in Eq. (10) (0.1, 'exploration rate of 10%')", 0.0, 1.0)
+    eta: float = config_field(
+        5.0,
+        "heuristic margin eta of Eq. (11)/(12); not given for Sec. 6.3 (the grid "
+        "experiments use 1): 5 because one update moves Q by about alpha*|r| = 1 (README: "
+        "eta = 1 is used up after one visit, eta >= 20 immobilises the robot against walls)",
+        0.0,
+        1e6,
+    )
     goal_reward: float = config_field(1000.0, "reinforcement for reaching the goal region (+1000)", -1e12, 1e12)
     step_reward: float = config_field(-10.0, "reinforcement for every other action (-10)", -1e12, 1e12)
     max_steps: int = config_field(0, "step cap per episode (not in the paper; 0 = no cap)", 0, 10**12)
-    visit_threshold: float = config_field(2.0, "minimum visits per cell for the map sketch of Structure from "
-                                          "Exploration (Fig 21; the paper does not give its threshold)", 0.0, 1e9)
-    min_moves: int = config_field(1, "minimum observed moves between two sketch cells for the heuristic to cross "
-                                  "that border", 0, 10**9)
-    heuristic_connectivity: int = config_field(8, "neighbourhood of Heuristic Backpropagation over the cells: 4 (the "
-                                               "paper's side moves) or 8 (plus diagonals where both side cells are "
-                                               "passable, cost sqrt(2))")
-    heuristic_tie_break: str = config_field("wall", "between equally short routes: 'order' (fixed direction order; "
-                                            "the paper keeps one of the equally good actions) or 'wall' (the "
-                                            "neighbour with the fewest bump records first)")
+    visit_threshold: float = config_field(
+        2.0,
+        "minimum visits per cell for the map sketch of Structure from "
+        "Exploration (Fig 21; the paper does not give its threshold)",
+        0.0,
+        1e9,
+    )
+    min_moves: int = config_field(
+        1, "minimum observed moves between two sketch cells for the heuristic to cross that border", 0, 10**9
+    )
+    heuristic_connectivity: int = config_field(
+        8,
+        "neighbourhood of Heuristic Backpropagation over the cells: 4 (the "
+        "paper's side moves) or 8 (plus diagonals where both side cells are "
+        "passable, cost sqrt(2))",
+    )
+    heuristic_tie_break: str = config_field(
+        "wall",
+        "between equally short routes: 'order' (fixed direction order; "
+        "the paper keeps one of the equally good actions) or 'wall' (the "
+        "neighbour with the fewest bump records first)",
+    )
 
     def __post_init__(self):
         check_fields(self, learner_parameters())  # types, finiteness, ranges
@@ -102,14 +127,14 @@ def learner_parameters() -> dict:
     return params_from_dataclass(LearnerConfig)
 
 
-def q_update(q: np.ndarray, s: int, a: int, r: float, s_next: int, terminal: bool, alpha: float,
-             gamma: float) -> float:
+def q_update(q: np.ndarray, s: int, a: int, r: float, s_next: int, terminal: bool, alpha: float, gamma: float) -> float:
     """Eq. (4), Table II's update: :func:`haql_core.agents.q_learning_update` (returns the TD error)."""
     return q_learning_update(q, s, a, r, s_next, terminal, alpha, gamma)
 
 
-def select_action(q_row: np.ndarray, h_row: np.ndarray | None, epsilon: float,
-                  rng: np.random.Generator) -> tuple[int, bool]:
+def select_action(
+    q_row: np.ndarray, h_row: np.ndarray | None, epsilon: float, rng: np.random.Generator
+) -> tuple[int, bool]:
     """Eq. (10) with p = 1 - ε: :func:`haql_core.heuristic.hal_select_action`; returns ``(action, exploratory)``."""
     return hal_select_action(q_row, h_row, rng, p=1.0 - epsilon, return_exploratory=True)
 

@@ -148,8 +148,19 @@ def table_iii(q_steps: np.ndarray, haql_steps: np.ndarray, episodes=(5, 6, 7, 8,
     for i, e in enumerate(eps):
         t = float(abs(tt.t[i])) if tt is not None else float("nan")
         p = float(tt.p[i]) if tt is not None else float("nan")
-        rows.append(TableRow(e, float(dq.mean[i]), float(dq.std[i]), float(dh.mean[i]), float(dh.std[i]), t, p,
-                             qa.shape[0], ha.shape[0]))
+        rows.append(
+            TableRow(
+                e,
+                float(dq.mean[i]),
+                float(dq.std[i]),
+                float(dh.mean[i]),
+                float(dh.std[i]),
+                t,
+                p,
+                qa.shape[0],
+                ha.shape[0],
+            )
+        )
     return rows
 
 
@@ -190,17 +201,29 @@ def optimum_rows(episodes: list[dict], algorithm: str = "haql", which=(5, 6, 7, 
     Uses the rows' ``optimal_steps`` and ``epsilon_greedy_steps`` (finite ones only); episodes without them are
     left out.
     """
+
     def row(ep: int, rs: list[dict]) -> OptimumRow | None:
-        rs = [r for r in rs if np.isfinite(r.get("optimal_steps", np.nan))
-              and np.isfinite(r.get("epsilon_greedy_steps", np.nan))]
+        rs = [
+            r
+            for r in rs
+            if np.isfinite(r.get("optimal_steps", np.nan)) and np.isfinite(r.get("epsilon_greedy_steps", np.nan))
+        ]
         if not rs:
             return None
         steps = np.array([float(r["steps"]) for r in rs])
         v = np.array([float(r["optimal_steps"]) for r in rs])
         t = np.array([float(r["epsilon_greedy_steps"]) for r in rs])
-        return OptimumRow(ep, len(rs), float(v.mean()), float(t.mean()), float(steps.mean()),
-                          float(steps.mean() / t.mean()), float(np.median(steps / t)), int(steps.max()),
-                          int((steps > 300).sum()))
+        return OptimumRow(
+            ep,
+            len(rs),
+            float(v.mean()),
+            float(t.mean()),
+            float(steps.mean()),
+            float(steps.mean() / t.mean()),
+            float(np.median(steps / t)),
+            int(steps.max()),
+            int((steps > 300).sum()),
+        )
 
     mine = [e for e in episodes if e["algorithm"] == algorithm]
     out = [r for ep in which if (r := row(ep, [e for e in mine if int(e["episode"]) == ep])) is not None]

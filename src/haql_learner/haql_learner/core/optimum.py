@@ -29,8 +29,11 @@ def add_optimum(data: RunData, episodes=(5, 6, 7, 8, 9), path_episode: int = 5, 
     Raises:
         ValueError: the arena cannot be loaded (the message names it).
     """
-    rows = [e for e in data.episodes if int(e["episode"]) in episodes
-            and all(math.isfinite(v) for v in e.get("start_truth", (math.nan,) * 3))]
+    rows = [
+        e
+        for e in data.episodes
+        if int(e["episode"]) in episodes and all(math.isfinite(v) for v in e.get("start_truth", (math.nan,) * 3))
+    ]
     st = data.settings
     if not rows or st.get("env", "sim") not in ("sim", "sim-truth"):
         return 0
@@ -42,13 +45,22 @@ def add_optimum(data: RunData, episodes=(5, 6, 7, 8, 9), path_episode: int = 5, 
     occupancy = None
     if data.walls is not None:
         occ, res, origin = data.walls
-        occupancy = OccupancyMap(occupied=np.asarray(occ, dtype=bool), unknown=np.zeros(np.shape(occ), dtype=bool),
-                                 resolution=float(res), origin=(float(origin[0]), float(origin[1])))
+        occupancy = OccupancyMap(
+            occupied=np.asarray(occ, dtype=bool),
+            unknown=np.zeros(np.shape(occ), dtype=bool),
+            resolution=float(res),
+            origin=(float(origin[0]), float(origin[1])),
+        )
     try:
-        planner = OptimalActions(SimConfig(map_yaml=st.get("map", "") or "",
-                                           translation_stop=st.get("translation_stop", SimConfig.translation_stop)),
-                                 goal=tuple(st.get("goal", GOAL_REGION)), epsilon=float(st.get("epsilon", 0.1)),
-                                 occupancy=occupancy)
+        planner = OptimalActions(
+            SimConfig(
+                map_yaml=st.get("map", "") or "",
+                translation_stop=st.get("translation_stop", SimConfig.translation_stop),
+            ),
+            goal=tuple(st.get("goal", GOAL_REGION)),
+            epsilon=float(st.get("epsilon", 0.1)),
+            occupancy=occupancy,
+        )
     except SimError as exc:
         raise ValueError(f"optimum: {exc}") from None
     cache: dict[tuple, object] = {}

@@ -51,8 +51,12 @@ def write_session(root: Path, algorithm: str, session: int, result: SessionResul
     tmp = npz.with_name(npz.name + f".tmp{os.getpid()}.npz")
     np.savez_compressed(tmp, **arrays)
     tmp.replace(npz)
-    doc = {"algorithm": algorithm, "session": session, "meta": meta,
-           "episodes": [dict(e.__dict__) for e in result.episodes]}
+    doc = {
+        "algorithm": algorithm,
+        "session": session,
+        "meta": meta,
+        "episodes": [dict(e.__dict__) for e in result.episodes],
+    }
     _atomic_write_bytes(js, json.dumps(doc, indent=1).encode())
     return js
 
@@ -118,8 +122,11 @@ def load_results(root: Path) -> RunData:
                 with np.load(npz, allow_pickle=False) as z:
                     data.visits[(alg, k)] = z["visits"]
                     if "heuristic_direction" in z:
-                        data.heuristics[(alg, k)] = (z["heuristic_direction"], z["heuristic_iteration"],
-                                                     z["heuristic_sketch"])
+                        data.heuristics[(alg, k)] = (
+                            z["heuristic_direction"],
+                            z["heuristic_iteration"],
+                            z["heuristic_sketch"],
+                        )
                     for name in z.files:
                         if name.startswith("path_"):
                             data.paths[(alg, k, int(name[5:]))] = z[name]

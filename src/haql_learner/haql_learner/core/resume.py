@@ -74,6 +74,5 @@ def session_done(root: Path, algorithm: str, session: int, expected: dict) -> bo
     if not why:
         return True
     dest = quarantine(root, algorithm, session)
-    print(f"haql-robot: warning: {js}: {why}; moved to {dest}/, running the session again", file=sys.stderr,
-          flush=True)
+    print(f"haql-robot: warning: {js}: {why}; moved to {dest}/, running the session again", file=sys.stderr, flush=True)
     return False

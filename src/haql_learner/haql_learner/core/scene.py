@@ -22,8 +22,16 @@ import numpy as np
 from .heuristic import RobotAction
 from .state import StateSpace
 
-__all__ = ["Arrows", "NO_GREEDY", "cell_arrows", "footprint", "greedy_actions", "greedy_directions",
-           "sonar_cone", "wall_cells"]
+__all__ = [
+    "Arrows",
+    "NO_GREEDY",
+    "cell_arrows",
+    "footprint",
+    "greedy_actions",
+    "greedy_directions",
+    "sonar_cone",
+    "wall_cells",
+]
 
 NO_GREEDY = 255
 """``GreedyPolicy.greedy_action`` of a state whose actions all still have the same value (never updated)."""
@@ -46,8 +54,7 @@ class Arrows:
     direction: np.ndarray
 
 
-def cell_arrows(direction: np.ndarray, cell_size: float, origin: tuple[float, float],
-                length: float = 0.7) -> Arrows:
+def cell_arrows(direction: np.ndarray, cell_size: float, origin: tuple[float, float], length: float = 0.7) -> Arrows:
     """Arrows of a ``(rows, cols)`` direction field (NaN = no arrow), ``length`` in cells."""
     d = np.asarray(direction, dtype=np.float64)
     rows, cols = d.shape

@@ -97,22 +97,37 @@ class SessionResult:
 
 def heuristic_of(structure: StructureFromExploration, goal: GoalRegion, config: LearnerConfig) -> RobotHeuristic:
     """pi^H of the session's records with the heuristic settings of ``config`` (in-process builder)."""
-    return build_robot_heuristic(structure, goal, config.visit_threshold, config.min_moves,
-                                 config.heuristic_connectivity, config.heuristic_tie_break)
+    return build_robot_heuristic(
+        structure,
+        goal,
+        config.visit_threshold,
+        config.min_moves,
+        config.heuristic_connectivity,
+        config.heuristic_tie_break,
+    )
 
 
 def _pose_row(o: Observation) -> list[float]:
     return [*o.estimate, *o.truth]
 
 
-def run_session(env: RobotEnvironment, config: LearnerConfig, rng: np.random.Generator, *, session: int = 0,
-                space: StateSpace | None = None, goal: GoalRegion | None = None,
-                record_paths: tuple[int, ...] = (5,), on_step: Callable[[StepRecord], None] | None = None,
-                on_episode: Callable[[EpisodeRecord], None] | None = None,
-                on_heuristic: Callable[[RobotHeuristic], None] | None = None,
-                heuristic_provider: Callable[[StructureFromExploration], RobotHeuristic] | None = None,
-                checkpoint: Path | None = None, resume: bool = False,
-                on_learner: Callable[[TabularLearner], None] | None = None) -> SessionResult:
+def run_session(
+    env: RobotEnvironment,
+    config: LearnerConfig,
+    rng: np.random.Generator,
+    *,
+    session: int = 0,
+    space: StateSpace | None = None,
+    goal: GoalRegion | None = None,
+    record_paths: tuple[int, ...] = (5,),
+    on_step: Callable[[StepRecord], None] | None = None,
+    on_episode: Callable[[EpisodeRecord], None] | None = None,
+    on_heuristic: Callable[[RobotHeuristic], None] | None = None,
+    heuristic_provider: Callable[[StructureFromExploration], RobotHeuristic] | None = None,
+    checkpoint: Path | None = None,
+    resume: bool = False,
+    on_learner: Callable[[TabularLearner], None] | None = None,
+) -> SessionResult:
     """Run ``config.episodes`` episodes of Q-learning or HAQL against ``env``.
 
     Args:
@@ -146,16 +161,19 @@ def run_session(env: RobotEnvironment, config: LearnerConfig, rng: np.random.Gen
     if resume and checkpoint is not None and Path(checkpoint).exists():
         learner, extra, arrays = TabularLearner.load(checkpoint)
         if learner.config.algorithm != config.algorithm:
-            raise ValueError(f"checkpoint {checkpoint} is for algorithm {learner.config.algorithm!r}, "
-                             f"not {config.algorithm!r}")
+            raise ValueError(
+                f"checkpoint {checkpoint} is for algorithm {learner.config.algorithm!r}, not {config.algorithm!r}"
+            )
         learner.config = config  # the settings given now apply to the remaining episodes
         if "env_state" in extra and hasattr(env, "set_state"):
             env.set_state(extra["env_state"])
         structure.visits = arrays["visits"]
         structure.moves = arrays["moves"]
         structure.failures = arrays["failures"]
-        result.episodes = [EpisodeRecord(**{**e, "start_truth": tuple(e.get("start_truth", (math.nan,) * 3))})
-                           for e in extra["episodes"]]
+        result.episodes = [
+            EpisodeRecord(**{**e, "start_truth": tuple(e.get("start_truth", (math.nan,) * 3))})
+            for e in extra["episodes"]
+        ]
         first_episode = len(result.episodes) + 1
         if config.algorithm == "haql" and first_episode == config.acceleration_episode:
             # resumed right after the heuristic was built: build and install it with the settings given now
@@ -190,20 +208,48 @@ def run_session(env: RobotEnvironment, config: LearnerConfig, rng: np.random.Gen
             r = config.goal_reward if reached else config.step_reward
             learner.update(s, a, r, s2, terminal=reached)
             total += r
-            structure.observe(obs.estimate[0], obs.estimate[1], before.estimate[2], MacroAction(a).translation,
-                              obs.bumped)
+            structure.observe(
+                obs.estimate[0], obs.estimate[1], before.estimate[2], MacroAction(a).translation, obs.bumped
+            )
             if keep:
                 path.append(_pose_row(obs))
             if on_step is not None:
                 pi_h = learner.policy[s] if learner.policy is not None else NO_ACTION
-                on_step(StepRecord(alg, session, episode, steps, int(s), int(a), int(s2), float(r), active,
-                                   bool(active and pi_h == a), exploratory, bool(obs.bumped),
-                                   tuple(obs.estimate), tuple(obs.truth), int(obs.stamp_ns)))
+                on_step(
+                    StepRecord(
+                        alg,
+                        session,
+                        episode,
+                        steps,
+                        int(s),
+                        int(a),
+                        int(s2),
+                        float(r),
+                        active,
+                        bool(active and pi_h == a),
+                        exploratory,
+                        bool(obs.bumped),
+                        tuple(obs.estimate),
+                        tuple(obs.truth),
+                        int(obs.stamp_ns),
+                    )
+                )
             s = s2
             if reached or (config.max_steps and steps >= config.max_steps):
                 break
-        rec = EpisodeRecord(alg, session, episode, steps, total, reached, not reached, active,
-                            goal.contains(obs.truth[0], obs.truth[1]), time.perf_counter() - t0, start)
+        rec = EpisodeRecord(
+            alg,
+            session,
+            episode,
+            steps,
+            total,
+            reached,
+            not reached,
+            active,
+            goal.contains(obs.truth[0], obs.truth[1]),
+            time.perf_counter() - t0,
+            start,
+        )
         result.episodes.append(rec)
         if keep:
             result.paths[episode] = np.asarray(path, dtype=np.float64)
@@ -219,9 +265,11 @@ def run_session(env: RobotEnvironment, config: LearnerConfig, rng: np.random.Gen
             extra = {"episodes": [r.__dict__ for r in result.episodes]}
             if hasattr(env, "get_state"):
                 extra["env_state"] = env.get_state()
-            learner.save(checkpoint, extra=extra,
-                         arrays={"visits": structure.visits, "moves": structure.moves,
-                                 "failures": structure.failures})
+            learner.save(
+                checkpoint,
+                extra=extra,
+                arrays={"visits": structure.visits, "moves": structure.moves, "failures": structure.failures},
+            )
         if on_episode is not None:  # after the checkpoint: a reported episode is never run again on resume
             on_episode(rec)
     result.visits = structure.visits.copy()

@@ -21,8 +21,14 @@ from haql_core.robot import quaternion_to_yaw, yaw_to_quaternion
 
 from .environment import IdealizedRobot, Observation
 
-__all__ = ["SimulatedRobot", "SimulatedRobotConfig", "as_transmitted", "geometry_as_transmitted", "make_environment",
-           "particle_bounds"]
+__all__ = [
+    "SimulatedRobot",
+    "SimulatedRobotConfig",
+    "as_transmitted",
+    "geometry_as_transmitted",
+    "make_environment",
+    "particle_bounds",
+]
 
 
 def _f32(values) -> np.ndarray:
@@ -88,7 +94,6 @@ class SimulatedRobot:
         )
         from haql_sim.core import SimConfig, Simulator
 
-
         if config.localization not in ("mcl", "truth"):
             raise ValueError(f"localization must be 'mcl' or 'truth', got {config.localization!r}")
         self.perfect = config.localization == "truth"
@@ -99,8 +104,9 @@ class SimulatedRobot:
         self.sim = Simulator(SimConfig(**sim_kw))
         s = self.sim
         s.reset()  # as the simulator node does at start-up, so both drivers draw the same reset poses
-        geometry = SonarGeometry(*geometry_as_transmitted(s.sonar_mounts, s.sonar_cone_width,
-                                                           s.sonar_min_range, s.sonar_max_range))
+        geometry = SonarGeometry(
+            *geometry_as_transmitted(s.sonar_mounts, s.sonar_cone_width, s.sonar_min_range, s.sonar_max_range)
+        )
         mcl_kw = dict(config.mcl_overrides)
         names = _fields(MclConfig)
         for key, value in (("seed", int(config.mcl_seed)), *particle_bounds(config.particles).items()):
@@ -117,9 +123,12 @@ class SimulatedRobot:
             self.mcl.global_localization()  # forgets the last odometry: the reset's jump is not a motion
         odom, ranges = as_transmitted(r.odom_pose, r.ranges)
         est = self.mcl.update(odom, ranges, stamp_ns=int(r.time_ns))
-        return Observation(estimate=(float(est.x), float(est.y), float(est.theta)),
-                           truth=(float(t.x), float(t.y), float(t.theta)), bumped=bool(r.bumped),
-                           stamp_ns=int(r.time_ns))
+        return Observation(
+            estimate=(float(est.x), float(est.y), float(est.theta)),
+            truth=(float(t.x), float(t.y), float(t.theta)),
+            bumped=bool(r.bumped),
+            stamp_ns=int(r.time_ns),
+        )
 
     def get_state(self) -> dict:
         """State to continue from at an episode boundary: the simulator's streams and clock.
@@ -153,8 +162,15 @@ def particle_bounds(particles: int) -> dict:
     return {"max_particles": int(particles), "min_particles": min(int(particles), MclConfig.min_particles)}
 
 
-def make_environment(kind: str, sim_seed: int, mcl_seed: int, particles: int = 10000, map_yaml: str = "",
-                     walls=(), sim: dict | None = None):
+def make_environment(
+    kind: str,
+    sim_seed: int,
+    mcl_seed: int,
+    particles: int = 10000,
+    map_yaml: str = "",
+    walls=(),
+    sim: dict | None = None,
+):
     """The robot environment of a session.
 
     ``sim``: simulator + MCL; ``sim-truth``: simulator with the true pose as estimate; ``ideal``: the
@@ -168,7 +184,14 @@ def make_environment(kind: str, sim_seed: int, mcl_seed: int, particles: int = 1
 
         return IdealizedRobot(np.random.default_rng(sim_seed), walls=default_arena_walls())
     if kind in ("sim", "sim-truth"):
-        return SimulatedRobot(SimulatedRobotConfig(sim_seed=sim_seed, mcl_seed=mcl_seed, particles=particles,
-                                                   map_yaml=map_yaml, sim_overrides=tuple((sim or {}).items()),
-                                                   localization="truth" if kind == "sim-truth" else "mcl"))
+        return SimulatedRobot(
+            SimulatedRobotConfig(
+                sim_seed=sim_seed,
+                mcl_seed=mcl_seed,
+                particles=particles,
+                map_yaml=map_yaml,
+                sim_overrides=tuple((sim or {}).items()),
+                localization="truth" if kind == "sim-truth" else "mcl",
+            )
+        )
     raise ValueError(f"unknown environment {kind!r} (expected sim, sim-truth, ideal or ideal-arena)")

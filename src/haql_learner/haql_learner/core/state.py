@@ -26,8 +26,14 @@ from dataclasses import dataclass
 from haql_core.params import Param
 from haql_core.robot import CELL_SIZE, GOAL_REGION, wrap_angle
 
-__all__ = ["GEOMETRY_PARAMETERS", "GoalRegion", "StateSpace", "StateSpaceConfig", "geometry_from_values",
-           "geometry_parameters"]
+__all__ = [
+    "GEOMETRY_PARAMETERS",
+    "GoalRegion",
+    "StateSpace",
+    "StateSpaceConfig",
+    "geometry_from_values",
+    "geometry_parameters",
+]
 
 
 @dataclass(frozen=True)
@@ -186,7 +192,13 @@ def geometry_parameters() -> dict:
 
 def geometry_from_values(v: dict) -> tuple[StateSpace, GoalRegion]:
     """State space and goal region from :data:`GEOMETRY_PARAMETERS` values."""
-    space = StateSpace(StateSpaceConfig(cells_x=int(v["cells_x"]), cells_y=int(v["cells_y"]),
-                                        cell_size=float(v["cell_size"]), heading_sectors=int(v["heading_sectors"])))
+    space = StateSpace(
+        StateSpaceConfig(
+            cells_x=int(v["cells_x"]),
+            cells_y=int(v["cells_y"]),
+            cell_size=float(v["cell_size"]),
+            heading_sectors=int(v["heading_sectors"]),
+        )
+    )
     goal = GoalRegion(float(v["goal_x_min"]), float(v["goal_x_max"]), float(v["goal_y_min"]), float(v["goal_y_max"]))
     return space, goal

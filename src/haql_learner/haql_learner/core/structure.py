@@ -61,8 +61,9 @@ def diagonal_passable(passable: np.ndarray) -> np.ndarray:
         ex = DIRECTION_OFFSETS.index((dx, 0))
         ey = DIRECTION_OFFSETS.index((0, dy))
         for iy, ix, jy, jx in _neighbour_pairs(ny, nx, dx, dy):
-            out[iy, ix, j] = bool(passable[iy, ix, ex] and passable[iy, jx, ey]
-                                  and passable[iy, ix, ey] and passable[jy, ix, ex])
+            out[iy, ix, j] = bool(
+                passable[iy, ix, ex] and passable[iy, jx, ey] and passable[iy, ix, ey] and passable[jy, ix, ex]
+            )
     return out
 
 
@@ -109,8 +110,9 @@ class StructureFromExploration:
         self._last_xy = (float(x), float(y))
         self.visits[self._last[1], self._last[0]] += 1
 
-    def observe(self, x: float, y: float, theta_before: float | None = None, translation: int = 0,
-                bumped: bool = False) -> None:
+    def observe(
+        self, x: float, y: float, theta_before: float | None = None, translation: int = 0, bumped: bool = False
+    ) -> None:
         """Record the pose estimate after one action.
 
         Args:

@@ -13,8 +13,17 @@ from ..core.heuristic import RobotHeuristic
 from ..core.session import EpisodeRecord, StepRecord
 from ..core.state import StateSpace
 
-__all__ = ["episode_msg", "greedy_policy_msg", "grid_msg", "heuristic_from_msg", "heuristic_msg", "pose_from_msg", "stamp_from_ns",
-           "stamp_to_ns", "step_msg"]
+__all__ = [
+    "episode_msg",
+    "greedy_policy_msg",
+    "grid_msg",
+    "heuristic_from_msg",
+    "heuristic_msg",
+    "pose_from_msg",
+    "stamp_from_ns",
+    "stamp_to_ns",
+    "step_msg",
+]
 
 
 def pose_from_msg(msg) -> tuple[float, float, float]:
@@ -79,11 +88,18 @@ def heuristic_from_msg(m: Heuristic, space: StateSpace) -> RobotHeuristic:
     c = space.config
     if (rows, cols) != (c.cells_y, c.cells_x):
         raise ValueError(f"heuristic grid {rows}x{cols} does not match the state space {c.cells_y}x{c.cells_x}")
-    sketch = np.frombuffer(bytes(m.sketch), dtype=np.uint8) if isinstance(m.sketch, (bytes, bytearray)) \
+    sketch = (
+        np.frombuffer(bytes(m.sketch), dtype=np.uint8)
+        if isinstance(m.sketch, (bytes, bytearray))
         else np.asarray(m.sketch, dtype=np.uint8)
-    return RobotHeuristic(space=space, direction=np.asarray(m.direction, dtype=np.float64).reshape(rows, cols),
-                          iteration=np.asarray(m.iteration, dtype=np.int64).reshape(rows, cols),
-                          sketch=sketch.reshape(rows, cols) > 0, goal_cells=[int(g) for g in m.goal_cells])
+    )
+    return RobotHeuristic(
+        space=space,
+        direction=np.asarray(m.direction, dtype=np.float64).reshape(rows, cols),
+        iteration=np.asarray(m.iteration, dtype=np.int64).reshape(rows, cols),
+        sketch=sketch.reshape(rows, cols) > 0,
+        goal_cells=[int(g) for g in m.goal_cells],
+    )
 
 
 def grid_msg(values: np.ndarray, space: StateSpace, stamp_ns: int) -> OccupancyGrid:
@@ -102,8 +118,16 @@ def grid_msg(values: np.ndarray, space: StateSpace, stamp_ns: int) -> OccupancyG
     return g
 
 
-def greedy_policy_msg(actions: np.ndarray, direction: np.ndarray, space: StateSpace, algorithm: str, session: int,
-                      episode: int, step: int, stamp_ns: int) -> GreedyPolicy:
+def greedy_policy_msg(
+    actions: np.ndarray,
+    direction: np.ndarray,
+    space: StateSpace,
+    algorithm: str,
+    session: int,
+    episode: int,
+    step: int,
+    stamp_ns: int,
+) -> GreedyPolicy:
     """haql_msgs/GreedyPolicy of per-state greedy actions and per-cell directions (:mod:`..core.scene`)."""
     c = space.config
     m = GreedyPolicy()

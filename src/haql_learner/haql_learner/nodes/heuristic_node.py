@@ -35,17 +35,30 @@ __all__ = ["HeuristicNode", "main"]
 
 _PARAMS = {
     "visit_threshold": Param(2.0, "minimum visits of a sketch cell when the request gives none (Fig 21)", 0.0, 1e9),
-    "min_moves": Param(1, "minimum observed moves between two sketch cells for the heuristic to cross their border",
-                       0, 10**9),
-    "connectivity": Param(8, "Heuristic Backpropagation over 4 (the paper's side moves) or 8 neighbours "
-                          "(corner-safe diagonals at cost sqrt(2)) when the request gives none",
-                          choices=CONNECTIVITIES),
-    "tie_break": Param("wall", "equally short routes when the request gives none: 'order' (fixed direction order, "
-                       "the paper) or 'wall' (fewest bump records first)", choices=TIE_BREAKS),
+    "min_moves": Param(
+        1, "minimum observed moves between two sketch cells for the heuristic to cross their border", 0, 10**9
+    ),
+    "connectivity": Param(
+        8,
+        "Heuristic Backpropagation over 4 (the paper's side moves) or 8 neighbours "
+        "(corner-safe diagonals at cost sqrt(2)) when the request gives none",
+        choices=CONNECTIVITIES,
+    ),
+    "tie_break": Param(
+        "wall",
+        "equally short routes when the request gives none: 'order' (fixed direction order, "
+        "the paper) or 'wall' (fewest bump records first)",
+        choices=TIE_BREAKS,
+    ),
     "eta": Param(5.0, "eta of Eq. (12), reported in the Heuristic message (the learner applies it)", 0.0, 1e6),
-    "wait_for_subscribers": Param(0, "offer build_heuristic only once `structure/visits`, `structure/sketch` and "
-                                  "`heuristic` each have this many subscribers (at most 10 s; the launcher sets 1: "
-                                  "the recorder)", 0, 1000),
+    "wait_for_subscribers": Param(
+        0,
+        "offer build_heuristic only once `structure/visits`, `structure/sketch` and "
+        "`heuristic` each have this many subscribers (at most 10 s; the launcher sets 1: "
+        "the recorder)",
+        0,
+        1000,
+    ),
 }
 
 _SUBSCRIBER_WAIT = 10.0
@@ -88,8 +101,9 @@ class HeuristicNode(ConfigNode):
         if not ready and self._waited * 0.02 < _SUBSCRIBER_WAIT:
             return
         if not ready:
-            self.get_logger().warning(f"offering build_heuristic with fewer than {n} subscribers on its topics "
-                                      f"after {_SUBSCRIBER_WAIT:g} s")
+            self.get_logger().warning(
+                f"offering build_heuristic with fewer than {n} subscribers on its topics after {_SUBSCRIBER_WAIT:g} s"
+            )
         self.destroy_timer(self._timer)
         self._offer()
 
@@ -100,8 +114,10 @@ class HeuristicNode(ConfigNode):
             want = getattr(st, name)
             got = np.asarray(getattr(request, name), dtype=np.int64)
             if got.size != want.size:
-                raise ValueError(f"{name} has {got.size} values, the state grid needs {want.size} "
-                                 f"({' x '.join(map(str, want.shape))})")
+                raise ValueError(
+                    f"{name} has {got.size} values, the state grid needs {want.size} "
+                    f"({' x '.join(map(str, want.shape))})"
+                )
             setattr(st, name, got.reshape(want.shape))
         return st
 
@@ -124,9 +140,11 @@ class HeuristicNode(ConfigNode):
         self.pub_heuristic.publish(msg)
         reached = h.defined_cells - len(h.goal_cells)
         response.success = reached > 0
-        response.message = (f"heuristic defined in {h.defined_cells} cells (threshold {thr:g}, "
-                            f"{int(h.sketch.sum())} sketch cells)" if reached > 0 else
-                            "the sketch does not connect to any goal cell: heuristic empty")
+        response.message = (
+            f"heuristic defined in {h.defined_cells} cells (threshold {thr:g}, {int(h.sketch.sum())} sketch cells)"
+            if reached > 0
+            else "the sketch does not connect to any goal cell: heuristic empty"
+        )
         response.heuristic = msg
         return response
 

@@ -43,25 +43,38 @@ from ..core.state import geometry_from_values, geometry_parameters
 __all__ = ["GraphEnvironment", "LearnerNode", "main"]
 
 _EXTRA = {
-    "seed": Param(0, "root seed; the session's learner generator is SeedSequence(seed, spawn_key=(session,))"
-                  ".spawn(3)[0]", 0, 2**63 - 1),
+    "seed": Param(
+        0,
+        "root seed; the session's learner generator is SeedSequence(seed, spawn_key=(session,)).spawn(3)[0]",
+        0,
+        2**63 - 1,
+    ),
     "session": Param(0, "session index (selects the session's seeds, as haql-robot)", 0, 10**9),
     "checkpoint": Param("", "Q-table checkpoint (.npz) written after every episode; empty = none"),
     "resume": Param(False, "continue the session from `checkpoint` if it exists"),
     "pose_topic": Param("mcl_pose", "localization estimate topic (geometry_msgs/PoseWithCovarianceStamped)"),
-    "relocalize_service": Param("reinitialize_global_localization",
-                                "std_srvs/Empty service re-initialising the localization globally before every "
-                                "reset; empty = none"),
-    "use_heuristic_node": Param(True, "HAQL: ask the heuristic node (build_heuristic) instead of building "
-                                "in-process"),
-    "wait_for_subscribers": Param(0, "before the first step, wait until learning_step has this many subscribers "
-                                  "(the launcher sets 1: the recorder)", 0, 1000),
-    "greedy_policy_every": Param(100, "publish greedy_policy every this many steps (and after every episode; "
-                                 "0 = after episodes only)", 0, 10**9),
-    "progress_file": Param("", "keep 'episode step episodes_done actions' of the run in this file (rewritten at "
-                           "most 4 times a second; the launcher's progress bar reads it); empty = none"),
-    "timeout": Param(30.0, "seconds to wait for a service answer or a matching message before failing",
-                     0.0, 86400.0, lo_open=True),
+    "relocalize_service": Param(
+        "reinitialize_global_localization",
+        "std_srvs/Empty service re-initialising the localization globally before every reset; empty = none",
+    ),
+    "use_heuristic_node": Param(True, "HAQL: ask the heuristic node (build_heuristic) instead of building in-process"),
+    "wait_for_subscribers": Param(
+        0,
+        "before the first step, wait until learning_step has this many subscribers (the launcher sets 1: the recorder)",
+        0,
+        1000,
+    ),
+    "greedy_policy_every": Param(
+        100, "publish greedy_policy every this many steps (and after every episode; 0 = after episodes only)", 0, 10**9
+    ),
+    "progress_file": Param(
+        "",
+        "keep 'episode step episodes_done actions' of the run in this file (rewritten at "
+        "most 4 times a second; the launcher's progress bar reads it); empty = none",
+    ),
+    "timeout": Param(
+        30.0, "seconds to wait for a service answer or a matching message before failing", 0.0, 86400.0, lo_open=True
+    ),
 }
 
 
@@ -107,15 +120,17 @@ class GraphEnvironment:
             if time.monotonic() > deadline:
                 if timeout is not None:
                     return None
-                raise FatalError(f"no {self.pose_topic} message with stamp {stamp_ns / 1e9:.3f} s "
-                                 f"within {self.timeout:g} s")
+                raise FatalError(
+                    f"no {self.pose_topic} message with stamp {stamp_ns / 1e9:.3f} s within {self.timeout:g} s"
+                )
             self.executor.spin_once(timeout_sec=0.05)
         est = self._poses.pop(stamp_ns)
         for k in [k for k in self._poses if k < stamp_ns]:  # anything older is stale for good
             del self._poses[k]
         self.last_stamp_ns = stamp_ns
-        return Observation(estimate=est, truth=(float(truth.x), float(truth.y), float(truth.theta)), bumped=bumped,
-                           stamp_ns=stamp_ns)
+        return Observation(
+            estimate=est, truth=(float(truth.x), float(truth.y), float(truth.theta)), bumped=bumped, stamp_ns=stamp_ns
+        )
 
     def _call(self, caller, req):
         try:
@@ -141,8 +156,9 @@ class GraphEnvironment:
                 obs = self._wait_stamp(conv.stamp_to_ns(res.stamp), res.pose, False, timeout=2.0)
                 if obs is not None:
                     return obs
-                self.node.get_logger().warning("no estimate for the first reset yet; asking the simulator to "
-                                               "republish it")
+                self.node.get_logger().warning(
+                    "no estimate for the first reset yet; asking the simulator to republish it"
+                )
                 self._call(self.republish, Trigger.Request())
         return self._wait_stamp(conv.stamp_to_ns(res.stamp), res.pose, False)
 
@@ -176,8 +192,9 @@ class LearnerNode(ConfigNode):
         self._actions = 0
         self.executor_ = SingleThreadedExecutor(context=self.context)
         self.executor_.add_node(self)
-        self.env = GraphEnvironment(self, self.executor_, self.p["pose_topic"], self.p["relocalize_service"],
-                                    float(self.p["timeout"]))
+        self.env = GraphEnvironment(
+            self, self.executor_, self.p["pose_topic"], self.p["relocalize_service"], float(self.p["timeout"])
+        )
         self._last_step_ns = 0
         self.build = ServiceCaller(self, BuildHeuristic, "build_heuristic", self.executor_, float(self.p["timeout"]))
 
@@ -194,9 +211,18 @@ class LearnerNode(ConfigNode):
         """greedy_policy: argmax_a Q(s, a) per state and the per-cell driving direction (core.scene)."""
         if self._learner is None:
             return
-        self.pub_policy.publish(conv.greedy_policy_msg(
-            greedy_actions(self._learner.q), greedy_directions(self._learner.q, self.space), self.space,
-            algorithm, session, episode, step, self._last_step_ns))
+        self.pub_policy.publish(
+            conv.greedy_policy_msg(
+                greedy_actions(self._learner.q),
+                greedy_directions(self._learner.q, self.space),
+                self.space,
+                algorithm,
+                session,
+                episode,
+                step,
+                self._last_step_ns,
+            )
+        )
 
     def _write_progress(self, episode: int, step: int) -> None:
         """One line 'episode step episodes_done actions', replaced atomically (never half-written)."""
@@ -212,13 +238,15 @@ class LearnerNode(ConfigNode):
     def _heuristic_from_node(self, structure):
         """pi^H from the heuristic node, built from this session's own records (one request, no polling)."""
         c = self.config
-        request = BuildHeuristic.Request(visits=structure.visits.ravel().tolist(),
-                                         moves=structure.moves.ravel().tolist(),
-                                         failures=structure.failures.ravel().tolist(),
-                                         stamp=conv.stamp_from_ns(self._last_step_ns),
-                                         visit_threshold=float(c.visit_threshold),
-                                         connectivity=int(c.heuristic_connectivity),
-                                         tie_break=str(c.heuristic_tie_break))
+        request = BuildHeuristic.Request(
+            visits=structure.visits.ravel().tolist(),
+            moves=structure.moves.ravel().tolist(),
+            failures=structure.failures.ravel().tolist(),
+            stamp=conv.stamp_from_ns(self._last_step_ns),
+            visit_threshold=float(c.visit_threshold),
+            connectivity=int(c.heuristic_connectivity),
+            tie_break=str(c.heuristic_tie_break),
+        )
         try:
             self.build.wait_ready()
             res = self.build(request)
@@ -250,14 +278,25 @@ class LearnerNode(ConfigNode):
             self._episodes_done += 1
             if self._progress:
                 self._write_progress(r.episode, r.steps)
-            self.get_logger().info(f"{r.algorithm} session {r.session} episode {r.episode}: {r.steps} steps"
-                                   f"{'' if r.reached_goal else ' (step cap)'}")
+            self.get_logger().info(
+                f"{r.algorithm} session {r.session} episode {r.episode}: {r.steps} steps"
+                f"{'' if r.reached_goal else ' (step cap)'}"
+            )
 
-        res = run_session(self.env, self.config, np.random.default_rng(lss), session=int(self.p["session"]),
-                          space=self.space, goal=self.goal,
-                          on_step=self._publish_step, on_episode=on_episode,
-                          heuristic_provider=provider, checkpoint=ck, resume=bool(self.p["resume"]),
-                          on_learner=lambda learner: setattr(self, "_learner", learner))
+        res = run_session(
+            self.env,
+            self.config,
+            np.random.default_rng(lss),
+            session=int(self.p["session"]),
+            space=self.space,
+            goal=self.goal,
+            on_step=self._publish_step,
+            on_episode=on_episode,
+            heuristic_provider=provider,
+            checkpoint=ck,
+            resume=bool(self.p["resume"]),
+            on_learner=lambda learner: setattr(self, "_learner", learner),
+        )
         # Let reliable subscribers (recorder) drain the last messages before exiting.
         t_end = time.monotonic() + 0.5
         while time.monotonic() < t_end:

@@ -72,8 +72,16 @@ def _points(xy: np.ndarray, z: float = 0.0) -> list:
     return [Point(x=x, y=y, z=z) for x, y in np.asarray(xy, dtype=np.float64).reshape(-1, 2).tolist()]
 
 
-def _marker(ns: str, mid: int, mtype: int, frame: str, stamp: Time, colour: ColorRGBA, scale=(1.0, 1.0, 1.0),
-            locked: bool = False) -> Marker:
+def _marker(
+    ns: str,
+    mid: int,
+    mtype: int,
+    frame: str,
+    stamp: Time,
+    colour: ColorRGBA,
+    scale=(1.0, 1.0, 1.0),
+    locked: bool = False,
+) -> Marker:
     m = Marker()
     m.header.frame_id, m.header.stamp = frame, stamp
     m.ns, m.id, m.type, m.action = ns, int(mid), mtype, Marker.ADD
@@ -91,8 +99,9 @@ class SceneNode(ConfigNode):
         """Parameters, the inner intake node, publishers and the timer."""
         super().__init__("scene")
         self.p = declare_config(self, scene_parameters(), readme="src/haql_learner/README.md")
-        self.intake = rclpy.create_node(f"{self.get_name()}_intake", context=self.context,
-                                        start_parameter_services=False)
+        self.intake = rclpy.create_node(
+            f"{self.get_name()}_intake", context=self.context, start_parameter_services=False
+        )
         sub = self.intake.create_subscription
         self.subs = {
             "map": sub(OccupancyGrid, "map", lambda m: None, LATCHED),
@@ -136,8 +145,10 @@ class SceneNode(ConfigNode):
         if sonar and (full or not self._robot_sent):
             self._robot_sent = True
             self.pubs["robot"].publish(MarkerArray(markers=self._robot_markers()))
-        for name, topic, direction in (("heuristic", "heuristic", self._heuristic_field),
-                                       ("policy", "policy", self._policy_field)):
+        for name, topic, direction in (
+            ("heuristic", "heuristic", self._heuristic_field),
+            ("policy", "policy", self._policy_field),
+        ):
             got = self._take(name)
             if got:
                 self.arrows[topic] = self._arrow_markers(topic, *direction(got[-1]))
@@ -153,7 +164,7 @@ class SceneNode(ConfigNode):
                 if key != self.path_key:
                     self.path_key, self.path = key, []
                 self.path.append((s.estimate.x, s.estimate.y))
-            del self.path[:-int(self.p["path_points"])]
+            del self.path[: -int(self.p["path_points"])]
             self.stamp = steps[-1].header.stamp if steps else self.stamp
             self.pubs["path"].publish(MarkerArray(markers=self._path_markers()))
 
@@ -162,27 +173,40 @@ class SceneNode(ConfigNode):
         res = float(msg.info.resolution)
         grid = np.asarray(msg.data, dtype=np.int16).reshape(int(msg.info.height), int(msg.info.width))
         centres = wall_cells(grid >= 65, res, (msg.info.origin.position.x, msg.info.origin.position.y))
-        m = _marker("walls", 0, Marker.CUBE_LIST, "map", msg.header.stamp, _colour(0.25, 0.25, 0.3),
-                    (res, res, 0.3))
+        m = _marker("walls", 0, Marker.CUBE_LIST, "map", msg.header.stamp, _colour(0.25, 0.25, 0.3), (res, res, 0.3))
         m.points = _points(centres, 0.15)
         self.walls = m
 
     def _sonar_marker(self, msg: SonarArray) -> Marker:
-        m = _marker("sonar", 0, Marker.TRIANGLE_LIST, msg.header.frame_id or "base_link", msg.header.stamp,
-                    _colour(0.1, 0.6, 1.0, 0.35))
+        m = _marker(
+            "sonar",
+            0,
+            Marker.TRIANGLE_LIST,
+            msg.header.frame_id or "base_link",
+            msg.header.stamp,
+            _colour(0.1, 0.6, 1.0, 0.35),
+        )
         mx = msg.mount_x if len(msg.mount_x) else [0.0] * len(msg.ranges)
         my = msg.mount_y if len(msg.mount_y) else [0.0] * len(msg.ranges)
-        tri = [sonar_cone(x, y, a, r, float(msg.cone_width))
-               for x, y, a, r in zip(mx, my, msg.beam_angles, msg.ranges)]
+        tri = [sonar_cone(x, y, a, r, float(msg.cone_width)) for x, y, a, r in zip(mx, my, msg.beam_angles, msg.ranges)]
         m.points = _points(np.concatenate(tri) if tri else np.zeros((0, 2)), 0.05)
         return m
 
     def _robot_markers(self) -> list:
         outline = footprint(float(self.p["robot_length"]), float(self.p["robot_width"]))
-        est = _marker("robot", 0, Marker.LINE_STRIP, "base_link", Time(), _colour(1.0, 0.55, 0.0), (0.03, 0, 0),
-                      locked=True)
-        truth = _marker("robot_truth", 0, Marker.LINE_STRIP, "base_link_truth", Time(), _colour(0.5, 0.5, 0.5, 0.8),
-                        (0.02, 0, 0), locked=True)
+        est = _marker(
+            "robot", 0, Marker.LINE_STRIP, "base_link", Time(), _colour(1.0, 0.55, 0.0), (0.03, 0, 0), locked=True
+        )
+        truth = _marker(
+            "robot_truth",
+            0,
+            Marker.LINE_STRIP,
+            "base_link_truth",
+            Time(),
+            _colour(0.5, 0.5, 0.5, 0.8),
+            (0.02, 0, 0),
+            locked=True,
+        )
         est.points = _points(outline, 0.25)
         truth.points = _points(outline, 0.25)
         return [est, truth]
@@ -203,8 +227,15 @@ class SceneNode(ConfigNode):
         z = 0.02 if ns == "heuristic" else 0.04
         out = []
         for cell, a, b in zip(arrows.cells.tolist(), arrows.start.tolist(), arrows.end.tolist()):
-            m = _marker(ns, cell, Marker.ARROW, "map", stamp, colour, (0.04 * cell_size / 0.5, 0.1 * cell_size / 0.5,
-                                                                     0.12 * cell_size / 0.5))
+            m = _marker(
+                ns,
+                cell,
+                Marker.ARROW,
+                "map",
+                stamp,
+                colour,
+                (0.04 * cell_size / 0.5, 0.1 * cell_size / 0.5, 0.12 * cell_size / 0.5),
+            )
             m.points = [Point(x=a[0], y=a[1], z=z), Point(x=b[0], y=b[1], z=z)]
             out.append(m)
         return out
@@ -225,8 +256,9 @@ class SceneNode(ConfigNode):
         out = [m]
         if self.goal is not None:
             x0, x1, y0, y1 = self.goal
-            g = _marker("goal", 0, Marker.CUBE, "map", self.stamp, _colour(0.1, 0.9, 0.2, 0.35),
-                        (x1 - x0, y1 - y0, 0.02))
+            g = _marker(
+                "goal", 0, Marker.CUBE, "map", self.stamp, _colour(0.1, 0.9, 0.2, 0.35), (x1 - x0, y1 - y0, 0.02)
+            )
             g.pose.position.x, g.pose.position.y = 0.5 * (x0 + x1), 0.5 * (y0 + y1)
             out.append(g)
         return out
