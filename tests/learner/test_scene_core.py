@@ -6,7 +6,7 @@ import math
 import numpy as np
 
 from haql_learner.cli.progress import RunProgress
-from haql_learner.core.heuristic import RobotAction
+from haql_core.robot import MacroAction
 from haql_learner.core.scene import NO_GREEDY, cell_arrows, greedy_actions, greedy_directions, sonar_cone, wall_cells
 from haql_learner.core.state import StateSpace, StateSpaceConfig
 
@@ -29,7 +29,7 @@ def test_greedy_policy_actions_and_directions():
     # cell 1: only turns are greedy
     q[1 * 4 + 0] = [-5.0, -5.0, -1.0, -5.0]
     act = greedy_actions(q)
-    assert act[1] == RobotAction.AHEAD and act[2] == RobotAction.BACK and act[4] == RobotAction.TURN_LEFT
+    assert act[1] == MacroAction.AHEAD and act[2] == MacroAction.BACK and act[4] == MacroAction.TURN_LEFT
     assert act[0] == NO_GREEDY and act[5] == NO_GREEDY  # never updated
     d = greedy_directions(q, space)
     assert d.shape == (1, 2)

@@ -20,8 +20,11 @@ import math
 from typing import Iterable, Sequence
 
 from geometry_msgs.msg import TransformStamped
+from haql_core.robot import wrap_angle
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
 from tf2_msgs.msg import TFMessage
+
+from .conversions import set_yaw
 
 __all__ = [
     "BASE_FRAME",
@@ -59,8 +62,7 @@ Pose = Sequence[float]  # (x, y, theta)
 def compose(a: Pose, b: Pose) -> tuple[float, float, float]:
     """``a * b`` of two planar transforms ``(x, y, theta)`` (b expressed in a's child frame)."""
     c, s = math.cos(a[2]), math.sin(a[2])
-    th = math.atan2(math.sin(a[2] + b[2]), math.cos(a[2] + b[2]))
-    return a[0] + c * b[0] - s * b[1], a[1] + s * b[0] + c * b[1], th
+    return a[0] + c * b[0] - s * b[1], a[1] + s * b[0] + c * b[1], float(wrap_angle(a[2] + b[2]))
 
 
 def invert(a: Pose) -> tuple[float, float, float]:
@@ -87,8 +89,7 @@ def transform(parent: str, child: str, pose: Pose, stamp) -> TransformStamped:
     t.child_frame_id = child
     t.transform.translation.x = float(pose[0])
     t.transform.translation.y = float(pose[1])
-    t.transform.rotation.z = math.sin(0.5 * float(pose[2]))
-    t.transform.rotation.w = math.cos(0.5 * float(pose[2]))
+    set_yaw(t.transform.rotation, float(pose[2]))
     return t
 
 

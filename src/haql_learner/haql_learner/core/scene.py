@@ -18,8 +18,8 @@ import math
 from dataclasses import dataclass
 
 import numpy as np
+from haql_core.robot import MacroAction
 
-from .heuristic import RobotAction
 from .state import StateSpace
 
 __all__ = [
@@ -88,8 +88,8 @@ def greedy_directions(q: np.ndarray, space: StateSpace) -> np.ndarray:
     act = greedy_actions(q.reshape(-1, q.shape[-1])).reshape(-1, k)
     value = q.max(axis=2)
     centres = np.array([space.sector_centre(s) for s in range(k)])
-    heading = np.where(act == int(RobotAction.BACK), centres[None, :] + math.pi, centres[None, :])
-    drives = (act == int(RobotAction.AHEAD)) | (act == int(RobotAction.BACK))
+    heading = np.where(act == int(MacroAction.BACK), centres[None, :] + math.pi, centres[None, :])
+    drives = (act == int(MacroAction.AHEAD)) | (act == int(MacroAction.BACK))
     best = np.argmax(np.where(drives, value, -np.inf), axis=1)
     rows = np.arange(act.shape[0])
     out = np.arctan2(np.sin(heading[rows, best]), np.cos(heading[rows, best]))
