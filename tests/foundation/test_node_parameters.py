@@ -8,7 +8,15 @@ pytest.importorskip("rclpy")
 
 from ros_harness import assert_refused
 
-NODES = [("simulator", []), ("mcl", []), ("heuristic", []), ("learner", []), ("recorder", [])]
+NODES = [
+    ("simulator", []),
+    ("mcl", []),
+    ("heuristic", []),
+    ("learner", []),
+    ("recorder", []),
+    ("scene", []),
+    ("live", []),
+]
 
 
 def test_every_node_refuses_an_unknown_parameter_in_one_line(ros, tmp_path):

@@ -128,13 +128,17 @@ def session_parameters(
     map_yaml: str = "",
     geometry: dict | None = None,
     sim: dict | None = None,
+    recorders: int = 1,
 ) -> dict[str, dict]:
     """ROS parameters of the simulator, mcl, heuristic and learner nodes of one session.
 
     haql-launch and the ``ros2 launch`` file both use this: seeds derived from ``seed`` and ``session`` as in
     ``haql-robot``.
 
-    ``learner``: LearnerConfig fields; ``geometry``: state grid / goal parameters; ``sim``: extra SimConfig fields.
+    ``learner``: LearnerConfig fields; ``geometry``: state grid / goal parameters; ``sim``: extra SimConfig fields;
+    ``recorders``: the nodes that subscribe to ``learning_step`` and ``episode_summary`` from the start (the
+    recorder, and the scene node when it runs): the learner takes its first step only once all of them did, so
+    the bag cannot miss the first steps (another subscriber alone must not let it start).
     The nodes that consume time run on the simulator's ``/clock`` (``use_sim_time``); the recorder, as rosbag2 by
     default, logs DDS receive times (wall clock), which the throughput figures are measured from.
     """
@@ -153,7 +157,7 @@ def session_parameters(
             "seed": seed,
             "session": session,
             "timeout": timeout,
-            "wait_for_subscribers": 1,
+            "wait_for_subscribers": int(recorders),
             **sim_time,
         },
     }
@@ -489,8 +493,10 @@ def main(argv=None) -> int:
     try:
         print(f"haql-launch: run {name}, ROS_DOMAIN_ID={run.domain_id}, bag {bag}, logs {run.log_dir}", flush=True)
         run.start_recorder()
+        observers = 1  # the learner waits for the recorder (and the scene node) before its first step
         if not a.no_scene:
             run.start_scene()
+            observers += 1
         if a.live:
             topics = [t.strip() for t in a.live_topics.split(",") if t.strip()]
             run.start_live(a.live_port, topics)
@@ -508,7 +514,9 @@ def main(argv=None) -> int:
                 t = time.perf_counter()
                 bar.start_session(f"{alg} {k}")
                 sim = {"translation_stop": a.translation_stop}
-                params = session_parameters(alg, k, a.seed, learner, a.particles, a.timeout, a.map, geometry, sim)
+                params = session_parameters(
+                    alg, k, a.seed, learner, a.particles, a.timeout, a.map, geometry, sim, recorders=observers
+                )
                 run.run_session(alg, k, params, progress=bar.update)
                 bar.end_session()
                 bar.write(f"haql-launch: {alg} session {k} done in {time.perf_counter() - t:.1f} s")

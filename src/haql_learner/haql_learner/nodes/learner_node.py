@@ -60,7 +60,8 @@ _EXTRA = {
     "use_heuristic_node": Param(True, "HAQL: ask the heuristic node (build_heuristic) instead of building in-process"),
     "wait_for_subscribers": Param(
         0,
-        "before the first step, wait until learning_step has this many subscribers (the launcher sets 1: the recorder)",
+        "before the first step, wait until learning_step and episode_summary each have this many subscribers (the "
+        "launcher sets the nodes that record or draw them from the start: recorder, scene)",
         0,
         1000,
     ),
@@ -265,7 +266,7 @@ class LearnerNode(ConfigNode):
         if n_subs > 0:
             try:
                 wait_for_subscribers(self.pub_step, self.executor_, n_subs, float(self.p["timeout"]))
-                wait_for_subscribers(self.pub_episode, self.executor_, 1, float(self.p["timeout"]))
+                wait_for_subscribers(self.pub_episode, self.executor_, n_subs, float(self.p["timeout"]))
             except GraphTimeout as exc:
                 raise FatalError(str(exc)) from None
         lss, _, _ = robot_session_seeds(int(self.p["seed"]), int(self.p["session"]))
