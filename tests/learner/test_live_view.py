@@ -10,6 +10,7 @@ with exit code 2 while the graph keeps running); then the bag is read with mcap'
 from __future__ import annotations
 
 import asyncio
+import functools
 import json
 import math
 import os
@@ -18,6 +19,7 @@ import struct
 import subprocess
 import sys
 import time
+from concurrent.futures import ThreadPoolExecutor
 from pathlib import Path
 
 import numpy as np
@@ -31,7 +33,7 @@ from smallmap import GEOMETRY, write_small_map
 
 pytestmark = pytest.mark.timeout(240)
 
-SEED, EPISODES, CAP, PARTICLES = 3, 4, 250, 2000
+SEED, EPISODES, CAP, PARTICLES = 3, 4, 600, 2000
 WANTED = ("/sonar", "/odom", "/mcl_pose")
 SUBPROTOCOLS = ["foxglove.sdk.v1", "foxglove.websocket.v1"]
 """What the Foxglove app offers. foxglove-sdk 0.30.3 accepts only ``foxglove.sdk.v1``: the Foxglove WebSocket
@@ -78,6 +80,8 @@ async def _client(port: int, deadline: float) -> tuple[dict, dict]:
                 frame = await asyncio.wait_for(ws.recv(), timeout=1.0)
             except asyncio.TimeoutError:
                 continue
+            except websockets.ConnectionClosed:
+                break  # the run ended (see live_run)
             if isinstance(frame, str):
                 msg = json.loads(frame)
                 if msg.get("op") == "advertise":
@@ -100,7 +104,19 @@ async def _client(port: int, deadline: float) -> tuple[dict, dict]:
 
 @pytest.fixture(scope="module")
 def live_run(tmp_path_factory):
-    tmp = tmp_path_factory.mktemp("live")
+    """One short graph run with the live view; run a second time if the first missed data (issue 15's known
+    start-up races: a channel's on-demand subscription or the recorder's /tf match can come too late in a run
+    this short). Two incomplete runs fail the tests."""
+    for attempt in range(2):
+        out = _live_run(tmp_path_factory.mktemp(f"live{attempt}"))
+        got = _bag(out["bag"], ["/tf", "/scene/sonar"]) if out["bag"].exists() else {"/tf": [], "/scene/sonar": []}
+        cones = any(m.markers for _, m in got["/scene/sonar"])
+        if out["rc"] != 0 or (len(out.get("decoded", {})) == len(WANTED) and got["/tf"] and cones):
+            break
+    return out
+
+
+def _live_run(tmp: Path) -> dict:
     y = write_small_map(tmp / "map")
     bag = tmp / "bags" / "run.mcap"
     port = _free_port()
@@ -141,25 +157,22 @@ def live_run(tmp_path_factory):
     try:
         first = launch.stdout.readline()  # "haql-launch: run NAME, ROS_DOMAIN_ID=N, ..." (before any node starts)
         domain = first.split("ROS_DOMAIN_ID=")[1].split(",")[0]
-        # Bad input while the graph starts: a taken port (held here) and an unknown topic; each live node must fail
-        # alone, the graph must go on.
+        # While the graph runs, at the same time (the run is short): the client of the launcher's live view, and two
+        # bad live nodes, a taken port (held here) and an unknown topic, which must each fail alone.
         env = dict(os.environ, ROS_DOMAIN_ID=domain, ROS_AUTOMATIC_DISCOVERY_RANGE="LOCALHOST")
         live = [sys.executable, "-m", "haql_ros.live", "--ros-args"]
-        with socket.socket() as held:
+        out["running_before"] = launch.poll() is None  # the bad live nodes start while the graph runs
+        with socket.socket() as held, ThreadPoolExecutor(3) as pool:
             held.bind(("127.0.0.1", 0))
             held.listen()
-            out["taken"] = subprocess.run(
-                live + ["-p", f"port:={held.getsockname()[1]}"], env=env, capture_output=True, text=True, timeout=120
+            run = functools.partial(subprocess.run, env=env, capture_output=True, text=True, timeout=120)
+            taken = pool.submit(run, live + ["-p", f"port:={held.getsockname()[1]}"])
+            unknown = pool.submit(
+                run, live + ["-p", "port:=0", "-p", "topics:=[/sonar,/no_such_topic]", "-p", "topic_timeout:=2.0"]
             )
-        out["unknown"] = subprocess.run(
-            live + ["-p", "port:=0", "-p", "topics:=[/sonar,/no_such_topic]", "-p", "topic_timeout:=2.0"],
-            env=env,
-            capture_output=True,
-            text=True,
-            timeout=120,
-        )
-        out["running_after"] = launch.poll() is None
-        out["channels"], out["decoded"] = asyncio.run(_client(port, time.monotonic() + 120))
+            client = pool.submit(asyncio.run, _client(port, time.monotonic() + 120))
+            out["channels"], out["decoded"] = client.result()
+            out["taken"], out["unknown"] = taken.result(), unknown.result()
         stdout, stderr = launch.communicate(timeout=200)
     finally:
         if launch.poll() is None:
@@ -226,7 +239,10 @@ def test_bad_input_one_line_exit_2_graph_keeps_running(live_run):
         lines = [s for s in r.stderr.splitlines() if s.strip()]
         assert len(lines) == 1 and lines[0].startswith("live: error: ") and words in lines[0], r.stderr
         assert "Traceback" not in r.stderr
-    assert live_run["running_after"] and live_run["rc"] == 0
+    # they failed while the graph ran, and the run still ended cleanly with every episode recorded
+    assert live_run["running_before"] and live_run["rc"] == 0
+    episodes = _bag(live_run["bag"], ["/episode_summary"])["/episode_summary"]
+    assert [m.episode for _, m in episodes] == list(range(1, EPISODES + 1))
 
 
 def test_tf_tree_chains_map_odom_base_link_and_equals_the_estimate(live_run):
@@ -241,14 +257,23 @@ def test_tf_tree_chains_map_odom_base_link_and_equals_the_estimate(live_run):
     assert set(edges) == {("odom", "base_link"), ("map", "odom"), ("map", "base_link_truth")}
     poses = {_ns(m.header.stamp): m.pose.pose for _, m in data["/mcl_pose"]}
     assert len(poses) > EPISODES * 5
-    assert set(edges[("map", "odom")]) == set(poses)
+    # Known start-up race (README, "Watching a run"): the recorder can match a node's /tf publisher after the
+    # first reset's transform went out; every later stamp must be there.
+    first = min(poses)
+    assert set(poses) - set(edges[("map", "odom")]) <= {first} and set(edges[("map", "odom")]) <= set(poses)
+    assert set(poses) - set(edges[("odom", "base_link")]) <= {first}
     for stamp, p in poses.items():
-        assert stamp in edges[("odom", "base_link")]
+        if stamp not in edges[("map", "odom")] or stamp not in edges[("odom", "base_link")]:
+            continue
         x, y, th = _compose(edges[("map", "odom")][stamp], edges[("odom", "base_link")][stamp])
         assert math.isclose(x, p.position.x, abs_tol=1e-9) and math.isclose(y, p.position.y, abs_tol=1e-9)
         assert abs(math.remainder(th - _yaw(p.orientation), 2 * math.pi)) < 1e-9
+    truths = edges[("map", "base_link_truth")]
+    assert {_ns(m.header.stamp) for _, m in data["/ground_truth"]} - set(truths) <= {first}  # the same race
     for _, m in data["/ground_truth"]:
-        truth = edges[("map", "base_link_truth")][_ns(m.header.stamp)]
+        if _ns(m.header.stamp) not in truths:
+            continue
+        truth = truths[_ns(m.header.stamp)]
         np.testing.assert_allclose(truth[:2], [m.pose.pose.position.x, m.pose.pose.position.y], atol=1e-12)
     static = [t for _, m in data["/tf_static"] for t in m.transforms]
     assert [(t.header.frame_id, t.child_frame_id) for t in static] == [("base_link", f"sonar_{k}") for k in range(8)]
@@ -283,5 +308,5 @@ def test_heuristic_arrows_match_the_heuristic_message_cell_for_cell(live_run):
     assert len(last.greedy_action) == h.rows * h.cols * last.heading_sectors
     walls = data["/scene/walls"][-1][1].markers[0]
     assert walls.type == 6 and len(walls.points) == 50 * 50 - 46 * 46  # the small map's two-pixel border
-    cones = data["/scene/sonar"][-1][1].markers[0]
+    cones = next(m for _, m in reversed(data["/scene/sonar"]) if m.markers).markers[0]  # the last drawn cones
     assert cones.header.frame_id == "base_link" and len(cones.points) == 8 * 4 * 3
