@@ -30,3 +30,15 @@ def write_small_map(directory: Path) -> Path:
         "occupied_thresh: 0.65\nfree_thresh: 0.196\n"
     )
     return y
+
+
+def launch_cmd(map_yaml: Path, bag: Path, algorithms: str, episodes: int, cap: int, seed: int, *extra: str) -> list:
+    """``haql-launch`` of one session per algorithm on the small map (its grid and goal), plus ``extra`` flags."""
+    import sys
+
+    cmd = [sys.executable, "-m", "haql_learner.cli.launcher", "--algorithms", algorithms, "--sessions", "1"]
+    cmd += ["--episodes", str(episodes), "--max-steps", str(cap), "--seed", str(seed), "--map", str(map_yaml)]
+    cmd += ["--bag", str(bag), "--timeout", "30", *extra]
+    for k, v in GEOMETRY.items():
+        cmd += ["--set", f"{k}={v}"]
+    return cmd

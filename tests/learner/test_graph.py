@@ -14,7 +14,7 @@ pytest.importorskip("rclpy")
 pytest.importorskip("haql_msgs")
 
 from procutil import descendants, kill_child_and_finish, started
-from smallmap import GEOMETRY, write_small_map
+from smallmap import GEOMETRY, launch_cmd, write_small_map
 
 from haql_learner.core.bag import load_bag
 from haql_learner.core.session import robot_session_seeds
@@ -32,36 +32,9 @@ SEED, EPISODES, CAP, PARTICLES = 3, 5, 400, 2000
 
 def _launch_cmd(tmp_path, bag, algorithms="haql,q", cap=CAP, episodes=EPISODES, localization="truth"):
     y = write_small_map(tmp_path / "map")
-    cmd = [
-        sys.executable,
-        "-m",
-        "haql_learner.cli.launcher",
-        "--algorithms",
-        algorithms,
-        "--sessions",
-        "1",
-        "--episodes",
-        str(episodes),
-        "--max-steps",
-        str(cap),
-        "--seed",
-        str(SEED),
-        "--map",
-        str(y),
-        "--particles",
-        str(PARTICLES),
-        "--bag",
-        str(bag),
-        "--timeout",
-        "30",
-        "--param",
-        "visit_threshold=1.0",
-    ]
-    if localization == "truth":
-        cmd += ["--executable", f"mcl={HELPER}"]
-    for k, v in GEOMETRY.items():
-        cmd += ["--geometry", f"{k}={v}"]
-    return cmd, y
+    truth = ["--executable", f"mcl={HELPER}"] if localization == "truth" else []
+    extra = ["--particles", str(PARTICLES), "--set", "visit_threshold=1.0", *truth]
+    return launch_cmd(y, bag, algorithms, episodes, cap, SEED, *extra), y
 
 
 def _in_process(alg, map_yaml, localization):

@@ -29,7 +29,7 @@ pytest.importorskip("rclpy")
 pytest.importorskip("haql_msgs")
 websockets = pytest.importorskip("websockets")
 
-from smallmap import GEOMETRY, write_small_map
+from smallmap import launch_cmd, write_small_map
 
 pytestmark = pytest.mark.timeout(240)
 
@@ -120,38 +120,8 @@ def _live_run(tmp: Path) -> dict:
     y = write_small_map(tmp / "map")
     bag = tmp / "bags" / "run.mcap"
     port = _free_port()
-    cmd = [
-        sys.executable,
-        "-m",
-        "haql_learner.cli.launcher",
-        "--algorithms",
-        "haql",
-        "--sessions",
-        "1",
-        "--episodes",
-        str(EPISODES),
-        "--acceleration-episode",
-        "3",
-        "--max-steps",
-        str(CAP),
-        "--seed",
-        str(SEED),
-        "--map",
-        str(y),
-        "--particles",
-        str(PARTICLES),
-        "--bag",
-        str(bag),
-        "--timeout",
-        "30",
-        "--set",
-        "visit_threshold=1.0",
-        "--live",
-        "--live-port",
-        str(port),
-    ]
-    for k, v in GEOMETRY.items():
-        cmd += ["--set", f"{k}={v}"]
+    extra = ["--acceleration-episode", "3", "--particles", str(PARTICLES), "--set", "visit_threshold=1.0"]
+    cmd = launch_cmd(y, bag, "haql", EPISODES, CAP, SEED, *extra, "--live", "--live-port", str(port))
     launch = subprocess.Popen(cmd, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
     out: dict = {"bag": bag, "port": port}
     try:

@@ -15,6 +15,8 @@ Sec. 4, 6.3):
 
 from __future__ import annotations
 
+import time
+
 import numpy as np
 from haql_core.params import Param
 from haql_ros.node_main import UsageError, main_wrapper
@@ -80,7 +82,7 @@ class HeuristicNode(ConfigNode):
         self.pub_visits = self.create_publisher(OccupancyGrid, "structure/visits", LATCHED)
         self.pub_sketch = self.create_publisher(OccupancyGrid, "structure/sketch", LATCHED)
         self.pub_heuristic = self.create_publisher(Heuristic, "heuristic", LATCHED)
-        self._waited = 0
+        self._offer_by = time.monotonic() + _SUBSCRIBER_WAIT
         self._timer = None
         if int(self.p["wait_for_subscribers"]) > 0:
             # steady clock: with use_sim_time the ROS clock stands still until the first action
@@ -96,9 +98,8 @@ class HeuristicNode(ConfigNode):
     def _offer_when_subscribed(self) -> None:
         """Timer: offer the services once every latched publisher has ``wait_for_subscribers`` subscribers."""
         n = int(self.p["wait_for_subscribers"])
-        self._waited += 1
         ready = min(p.get_subscription_count() for p in (self.pub_visits, self.pub_sketch, self.pub_heuristic)) >= n
-        if not ready and self._waited * 0.02 < _SUBSCRIBER_WAIT:
+        if not ready and time.monotonic() < self._offer_by:
             return
         if not ready:
             self.get_logger().warning(
