@@ -2,6 +2,7 @@
 haql-analyze, the learner and heuristic nodes)."""
 
 import json
+import os
 import subprocess
 import sys
 import time
@@ -36,6 +37,45 @@ def _run(*argv, cwd=None, timeout=120):
 def _launch_cmd(tmp_path, bag, episodes=3, cap=100000):
     y = write_small_map(tmp_path / "map")
     return launch_cmd(y, bag, "q", episodes, cap, 3, "--executable", f"mcl={HELPER}")
+
+
+# -- finding 1: recorded data is never destroyed ---------------------------------------------------------------
+def test_existing_bag_survives_a_second_launch_and_haql_main_byte_for_byte(tmp_path):
+    bag = tmp_path / "bags" / "run.mcap"
+    bag.parent.mkdir()
+    payload = os.urandom(4096)
+    bag.write_bytes(payload)
+    r = subprocess.run(_launch_cmd(tmp_path, bag), capture_output=True, text=True, timeout=60)
+    assert str(bag) in _one_line_error(r) and "--overwrite" in r.stderr
+    r = _run("haql_learner.cli.main_job", "--run-name", "run", "--bags", str(bag.parent), cwd=tmp_path)
+    assert str(bag) in _one_line_error(r) and "--overwrite" in r.stderr
+    assert bag.read_bytes() == payload
+    assert sorted(p.name for p in bag.parent.iterdir()) == ["run.mcap"]  # nothing started, no logs
+
+
+# -- finding 2: no orphans ------------------------------------------------------------------------------------
+def test_kill9_of_the_launcher_leaves_no_node_and_a_readable_bag(tmp_path):
+    bag = tmp_path / "bags" / "k9.mcap"
+    with started(_launch_cmd(tmp_path, bag), stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL) as proc:
+        nodes: set[int] = set()
+        deadline = time.monotonic() + 120
+        while time.monotonic() < deadline:
+            time.sleep(0.5)
+            nodes |= descendants(proc.pid)
+            parts = list(bag.parent.glob("k9.mcap.*.part")) if bag.parent.exists() else []
+            if len(nodes) >= 5 and parts and parts[0].stat().st_size > 20000:
+                break
+        else:
+            pytest.fail("the graph never recorded")
+        nodes |= descendants(proc.pid)
+        left = kill_parent_and_list_survivors(proc, nodes, wait=15)
+    assert not left, f"{len(left)} of {len(nodes)} node processes outlived the launcher"
+    from mcap.reader import make_reader
+
+    with open(bag, "rb") as f:  # the recorder got SIGTERM and closed the bag under its final name
+        summary = make_reader(f).get_summary()
+    assert summary is not None and summary.statistics.message_count > 0
+    assert not list(bag.parent.glob("k9.mcap.*.part"))
 
 
 def test_launcher_reports_a_killed_recorder_as_a_failure_with_the_recovery_command(tmp_path):
