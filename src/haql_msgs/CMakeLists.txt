@@ -18,6 +18,8 @@ rosidl_generate_interfaces(${PROJECT_NAME}
   "srv/BuildHeuristic.srv"
   "srv/QueryHeuristic.srv"
   "srv/SetInitialPose.srv"
+  "srv/AddRobot.srv"
+  "srv/RemoveRobot.srv"
   DEPENDENCIES builtin_interfaces std_msgs geometry_msgs
 )
 

@@ -32,11 +32,15 @@ def write_small_map(directory: Path) -> Path:
     return y
 
 
-def launch_cmd(map_yaml: Path, bag: Path, algorithms: str, episodes: int, cap: int, seed: int, *extra: str) -> list:
-    """``haql-launch`` of one session per algorithm on the small map (its grid and goal), plus ``extra`` flags."""
+def launch_cmd(
+    map_yaml: Path, bag: Path, algorithms: str, episodes: int, cap: int, seed: int, *extra: str, sessions: int = 1
+) -> list:
+    """``haql-launch`` of ``sessions`` sessions per algorithm on the small map (its grid and goal), plus ``extra``
+    flags; one session at a time in the root namespace (``--concurrency 1``) unless ``extra`` says otherwise."""
     import sys
 
-    cmd = [sys.executable, "-m", "haql_learner.cli.launcher", "--algorithms", algorithms, "--sessions", "1"]
+    cmd = [sys.executable, "-m", "haql_learner.cli.launcher", "--algorithms", algorithms, "--sessions", str(sessions)]
+    cmd += ["--concurrency", "1"]
     cmd += ["--episodes", str(episodes), "--max-steps", str(cap), "--seed", str(seed), "--map", str(map_yaml)]
     cmd += ["--bag", str(bag), "--timeout", "30", *extra]
     for k, v in GEOMETRY.items():

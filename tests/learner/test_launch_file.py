@@ -54,16 +54,17 @@ def _own(package: str, executable: str) -> set[str]:
     from haql_learner.core.state import GEOMETRY_PARAMETERS
     from haql_localization import mcl_node
     from haql_localization.core import MclConfig
+    from haql_ros.robots import HOST_PARAMETERS
     from haql_sim.core import SimConfig
 
     if (package, executable) == ("haql_learner", "learner"):
         return {f.name for f in dataclasses.fields(LearnerConfig)} | set(learner_node._EXTRA) | set(GEOMETRY_PARAMETERS)
     if (package, executable) == ("haql_learner", "heuristic"):
-        return set(heuristic_node._PARAMS) | set(GEOMETRY_PARAMETERS)
+        return set(heuristic_node._PARAMS) | set(HOST_PARAMETERS) | set(GEOMETRY_PARAMETERS)
     if (package, executable) == ("haql_localization", "mcl"):
-        return set(MclConfig.describe()) | set(mcl_node.NODE_PARAMETERS)
+        return set(MclConfig.describe()) | set(mcl_node.NODE_PARAMETERS) | set(HOST_PARAMETERS)
     if (package, executable) == ("haql_sim", "simulator"):
-        return set(SimConfig.describe())
+        return set(SimConfig.describe()) | set(HOST_PARAMETERS)
     if (package, executable) == ("haql_ros", "recorder"):
         from haql_ros.recorder import recorder_parameters
 

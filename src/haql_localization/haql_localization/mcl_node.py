@@ -17,6 +17,7 @@ of the same stamp) and ``/tf_static`` ``base_link -> sonar_k`` from the sonar mo
 
 from __future__ import annotations
 
+import dataclasses
 import math
 from collections import OrderedDict
 
@@ -30,6 +31,7 @@ from haql_ros.node_main import UsageError, main_wrapper
 from haql_ros.params import ConfigNode, declare_config
 from haql_ros.qos import LATCHED, RELIABLE, SENSOR
 from haql_ros import tf
+from haql_ros.robots import HOST_PARAMETERS, RobotHost, RobotPort, frame, offer_when_matched
 from nav_msgs.msg import OccupancyGrid, Odometry
 from std_srvs.srv import Empty
 
@@ -39,7 +41,7 @@ from haql_msgs.srv import SetInitialPose
 from . import conversions as conv
 from .core import LocalizationError, MclConfig, MonteCarloLocalization, mcl_parameters
 
-__all__ = ["MclNode", "main"]
+__all__ = ["MclNode", "MclRobot", "main"]
 
 P2DX_MOUNT_XY = [float(v) for v in SONAR_MOUNTS[:, :2].ravel()]
 """x0, y0, x1, y1, ... of the Pioneer 2DX sonars in base_link (:data:`haql_core.robot.SONAR_MOUNTS`)."""
@@ -93,42 +95,18 @@ def check_map(occupancy_map, radius: float) -> None:
             )
 
 
-class MclNode(ConfigNode):
-    """The MCL node (see the module docstring)."""
+class MclRobot:
+    """The filter of one robot: its sensor matching, estimates, services, under the robot's namespace."""
 
-    def __init__(self):
-        super().__init__("mcl")
-        table = {**mcl_parameters(), **NODE_PARAMETERS}
-        p = declare_config(self, table, readme="src/haql_localization/README.md")
-        try:
-            self.config = build_config(MclConfig, table, p)
-        except ParamError as exc:
-            raise UsageError(str(exc)) from None
-        mount_xy = np.asarray(p["sonar_mount_xy"], dtype=np.float64)
-        if mount_xy.size == 0 or mount_xy.size % 2 or not np.all(np.isfinite(mount_xy)):
-            raise UsageError(f"parameter sonar_mount_xy: expected x, y pairs, got {mount_xy.size} numbers")
-        self._mount_xy = mount_xy.reshape(-1, 2)
-        self._frame = str(p["global_frame_id"])
-        self._cloud_every = int(p["particle_cloud_every"])
-        self._tf = bool(p["tf_broadcast"])
-        self._odom_frame, self._base_frame = str(p["odom_frame_id"]), str(p["base_frame_id"])
-        self._max_pending = max(1, int(p["max_pending"]))
-        init = list(p["initial_pose"])
-        self._initial_pose = init if len(init) == 3 else None
-        self._map = None
-        if p["map_yaml"]:
-            try:
-                self._map = load_map(p["map_yaml"])
-            except MapFormatError as exc:
-                raise UsageError(str(exc)) from None
-            check_map(self._map, float(p["robot_radius"]))
-            if self._initial_pose is not None and not self._pose_is_free(*self._initial_pose[:2]):
-                raise UsageError(
-                    f"parameter initial_pose: ({self._initial_pose[0]:g}, {self._initial_pose[1]:g}) is "
-                    f"outside the free space of {p['map_yaml']}"
-                )
-        elif self._initial_pose is not None and not all(math.isfinite(v) for v in self._initial_pose):
-            raise UsageError("parameter initial_pose: must be finite")
+    def __init__(self, node: "MclNode", name: str, config: MclConfig, initial_pose=None):
+        self.node = node
+        self.config = config
+        self.port = port = RobotPort(node, name)
+        self.name = name
+        self._frame = node.global_frame
+        self._odom_frame = frame(port.prefix, node.odom_frame)
+        self._base_frame = frame(port.prefix, node.base_frame)
+        self._initial_pose = initial_pose
         self.mcl: MonteCarloLocalization | None = None
         self._geometry = None
         self._geometry_key = None
@@ -137,41 +115,33 @@ class MclNode(ConfigNode):
         self._waiting: list[tuple[int, tuple, SonarArray]] = []  # matched pairs waiting for the map
         self._last = None  # (stamp_ns, odom, ranges) of the last processed pair
         self._updates = 0
+        self.pub_pose = port.publisher(PoseWithCovarianceStamped, "mcl_pose", RELIABLE)
+        self.pub_cloud = port.publisher(PoseArray, "particle_cloud", SENSOR)
+        self.sub_odom = port.subscription(Odometry, "odom", self._on_odom, RELIABLE)
+        self.sub_sonar = port.subscription(SonarArray, "sonar", self._on_sonar, RELIABLE)
+        port.subscription(PoseWithCovarianceStamped, "initialpose", self._on_initialpose, RELIABLE)
 
-        self.pub_pose = self.create_publisher(PoseWithCovarianceStamped, "mcl_pose", RELIABLE)
-        self.pub_cloud = self.create_publisher(PoseArray, "particle_cloud", SENSOR)
-        if self._tf:
-            self.pub_tf = self.create_publisher(tf.TFMessage, "/tf", tf.TF_QOS)
-            self.pub_tf_static = self.create_publisher(tf.TFMessage, "/tf_static", tf.TF_STATIC_QOS)
-        self.sub_odom = self.create_subscription(Odometry, "odom", self._on_odom, RELIABLE)
-        self.sub_sonar = self.create_subscription(SonarArray, "sonar", self._on_sonar, RELIABLE)
-        self.create_subscription(PoseWithCovarianceStamped, "initialpose", self._on_initialpose, RELIABLE)
-        if self._map is None:
-            self.create_subscription(OccupancyGrid, "map", self._on_map, LATCHED)
-        self.create_service(Empty, "reinitialize_global_localization", self._on_global)
-        self.create_service(Empty, "request_nomotion_update", self._on_nomotion)
-        self.create_service(SetInitialPose, "set_initial_pose", self._on_set_initial_pose)
-        src = p["map_yaml"] or "the 'map' topic"
-        self.get_logger().info(
-            f"mcl ready: map from {src}, {self.config.max_particles} particles max, "
-            f"sensor_model={self.config.sensor_model}, seed={self.config.seed}"
-        )
+        def offer() -> None:
+            port.service(Empty, "reinitialize_global_localization", self._on_global)
+            port.service(Empty, "request_nomotion_update", self._on_nomotion)
+            port.service(SetInitialPose, "set_initial_pose", self._on_set_initial_pose)
 
-    def _pose_is_free(self, x: float, y: float) -> bool:
-        """True when ``(x, y)`` lies in a free cell of the map."""
-        return bool(self._map.is_free(x, y))
+        offer_when_matched(node, port, node.wait_for_subscribers, offer, also=node.tf_publishers)
 
-    # ------------------------------------------------------------------------------------------ inputs
-    def _on_map(self, msg: OccupancyGrid) -> None:
-        try:
-            new_map = conv.map_from_occupancy_grid(msg)
-        except LocalizationError as exc:
-            self.get_logger().error(f"{exc}; map ignored")
-            return
-        if self.mcl is not None and np.array_equal(new_map.occupied, self._map.occupied):
-            return
-        self._map = new_map
-        self.mcl = None  # rebuilt on the next sensor pair
+    @property
+    def _map(self):
+        return self.node.map
+
+    def log(self):
+        """The node's logger."""
+        return self.node.get_logger()
+
+    def _where(self) -> str:
+        return f"robot {self.name}: " if self.name else ""
+
+    def map_changed(self) -> None:
+        """The node's map changed: rebuild the filter on the next sensor pair."""
+        self.mcl = None
         self._drain()
 
     def _on_odom(self, msg: Odometry) -> None:
@@ -203,10 +173,11 @@ class MclNode(ConfigNode):
                 for old in [s for s in buf if s < stamp]:
                     del buf[old]
             self._waiting.append((stamp, odom, sonar))
+        max_pending = self.node.max_pending
         for buf in (self._odom, self._sonar):
-            while len(buf) > self._max_pending:
+            while len(buf) > max_pending:
                 buf.popitem(last=False)
-        self._waiting = self._waiting[-self._max_pending :]
+        self._waiting = self._waiting[-max_pending:]
         self._drain()
 
     def _drain(self) -> None:
@@ -229,9 +200,9 @@ class MclNode(ConfigNode):
         if self.mcl is not None and key == self._geometry_key:
             return True  # the same sonar description as the last message (the usual case): nothing to check
         try:
-            geometry = conv.sonar_geometry_from_msg(sonar, self._mount_xy)
+            geometry = conv.sonar_geometry_from_msg(sonar, self.node.mount_xy)
         except LocalizationError as exc:
-            self.get_logger().error(f"{exc}; message ignored")
+            self.log().error(f"{self._where()}{exc}; message ignored")
             return False
         if (
             self.mcl is not None
@@ -247,28 +218,31 @@ class MclNode(ConfigNode):
             self._geometry_key = key
             return True
         if self.mcl is not None:
-            self.get_logger().warn("sonar geometry changed: rebuilding the filter")
+            self.log().warn(f"{self._where()}sonar geometry changed: rebuilding the filter")
         try:
             self.mcl = MonteCarloLocalization(self._map, geometry, self.config)
             if self._initial_pose is not None:
                 self.mcl.set_initial_pose(*self._initial_pose)
         except LocalizationError as exc:
-            self.get_logger().error(f"cannot build the filter: {exc}")
+            self.log().error(f"{self._where()}cannot build the filter: {exc}")
             self.mcl = None
             return False
         self._geometry = geometry
         self._geometry_key = key
-        if self._tf:  # one message with every sonar frame, as tf2_ros's StaticTransformBroadcaster sends it
-            self.pub_tf_static.publish(
-                tf.tf_message(
-                    tf.transform(self._base_frame, tf.sonar_frame(k), (m[0], m[1], m[2]), sonar.header.stamp)
-                    for k, m in enumerate(geometry.mounts.tolist())
+        self.node.publish_sonar_frames(
+            self,
+            [
+                tf.transform(
+                    self._base_frame, frame(self.port.prefix, tf.sonar_frame(k)), (m[0], m[1], m[2]), sonar.header.stamp
                 )
-            )
-        self.get_logger().info(
-            f"filter built: {self._map.cols} x {self._map.rows} cells, "
-            f"{geometry.n_beams} sonars, cone {math.degrees(geometry.cone_width):.1f} deg"
+                for k, m in enumerate(geometry.mounts.tolist())
+            ],
         )
+        if not self.name:
+            self.log().info(
+                f"filter built: {self._map.cols} x {self._map.rows} cells, "
+                f"{geometry.n_beams} sonars, cone {math.degrees(geometry.cone_width):.1f} deg"
+            )
         return True
 
     def _process(self, stamp: int, odom, sonar: SonarArray) -> None:
@@ -280,7 +254,7 @@ class MclNode(ConfigNode):
         try:
             est = self.mcl.update(odom, ranges, stamp_ns=stamp)  # keyed randomness (MclConfig.seed)
         except LocalizationError as exc:
-            self.get_logger().error(f"{exc}; message ignored (stamp {stamp} ns)")
+            self.log().error(f"{self._where()}{exc}; message ignored (stamp {stamp} ns)")
             return
         self._last = (stamp, odom, ranges)
         self._publish(est, stamp)
@@ -288,8 +262,9 @@ class MclNode(ConfigNode):
     def _publish(self, est, stamp: int) -> None:
         t = conv.stamp_from_ns(stamp)
         self.pub_pose.publish(conv.estimate_to_msg(est, t, self._frame))
-        if self._tf and self._last is not None:  # map -> odom from the estimate and the odometry of this stamp
-            self.pub_tf.publish(
+        node = self.node
+        if node.tf_broadcast and self._last is not None:  # map -> odom from the estimate and this stamp's odometry
+            node.pub_tf.publish(
                 tf.tf_message(
                     [
                         tf.transform(
@@ -299,22 +274,24 @@ class MclNode(ConfigNode):
                 )
             )
         self._updates += 1
-        if self._cloud_every > 0 and self._updates % self._cloud_every == 0:
+        if node.cloud_every > 0 and self._updates % node.cloud_every == 0:
             self.pub_cloud.publish(conv.particles_to_cdr(self.mcl.particles, stamp, self._frame))
 
     # ---------------------------------------------------------------------------------------- services
     def _on_global(self, request, response):
         if self.mcl is None:
-            self.get_logger().warn("reinitialize_global_localization: no filter yet (waiting for map and sonar)")
+            if not self.name:
+                self.log().warn("reinitialize_global_localization: no filter yet (waiting for map and sonar)")
             self._initial_pose = None
             return response
         self.mcl.global_localization()
-        self.get_logger().info("global localization: particles spread over the free space")
+        if not self.name:
+            self.log().info("global localization: particles spread over the free space")
         return response
 
     def _on_nomotion(self, request, response):
         if self.mcl is None or self._last is None:
-            self.get_logger().warn("request_nomotion_update: no sensor data yet")
+            self.log().warn(f"{self._where()}request_nomotion_update: no sensor data yet")
             return response
         stamp, odom, ranges = self._last
         self._publish(self.mcl.update(odom, ranges, force=True), stamp)
@@ -349,7 +326,7 @@ class MclNode(ConfigNode):
             e = self.mcl.estimate
             response.estimate.x, response.estimate.y, response.estimate.theta = e.x, e.y, e.theta
         if err:
-            self.get_logger().error(f"set_initial_pose: {err}")
+            self.log().error(f"{self._where()}set_initial_pose: {err}")
         return response
 
     def _on_initialpose(self, msg: PoseWithCovarianceStamped) -> None:
@@ -360,9 +337,107 @@ class MclNode(ConfigNode):
         except LocalizationError as exc:
             err = str(exc)
         if err:
-            self.get_logger().error(f"initialpose: {err}")
+            self.log().error(f"{self._where()}initialpose: {err}")
         else:
-            self.get_logger().info(f"initial pose set to ({x:.3f}, {y:.3f}, {th:.3f})")
+            self.log().info(f"{self._where()}initial pose set to ({x:.3f}, {y:.3f}, {th:.3f})")
+
+    def close(self) -> None:
+        """Deliver the last estimates, destroy the robot's entities and its static frames."""
+        self.port.close()
+        self.node.publish_sonar_frames(self, [])
+
+
+class MclNode(ConfigNode):
+    """The MCL node (see the module docstring)."""
+
+    def __init__(self):
+        super().__init__("mcl")
+        table = {**mcl_parameters(), **NODE_PARAMETERS, **HOST_PARAMETERS}
+        p = declare_config(self, table, readme="src/haql_localization/README.md")
+        try:
+            self.config = build_config(MclConfig, table, p)
+        except ParamError as exc:
+            raise UsageError(str(exc)) from None
+        mount_xy = np.asarray(p["sonar_mount_xy"], dtype=np.float64)
+        if mount_xy.size == 0 or mount_xy.size % 2 or not np.all(np.isfinite(mount_xy)):
+            raise UsageError(f"parameter sonar_mount_xy: expected x, y pairs, got {mount_xy.size} numbers")
+        self.mount_xy = mount_xy.reshape(-1, 2)
+        self.global_frame = str(p["global_frame_id"])
+        self.cloud_every = int(p["particle_cloud_every"])
+        self.tf_broadcast = bool(p["tf_broadcast"])
+        self.odom_frame, self.base_frame = str(p["odom_frame_id"]), str(p["base_frame_id"])
+        self.max_pending = max(1, int(p["max_pending"]))
+        self.wait_for_subscribers = int(p["wait_for_subscribers"])
+        init = list(p["initial_pose"])
+        initial_pose = init if len(init) == 3 else None
+        self.map = None
+        if p["map_yaml"]:
+            try:
+                self.map = load_map(p["map_yaml"])
+            except MapFormatError as exc:
+                raise UsageError(str(exc)) from None
+            check_map(self.map, float(p["robot_radius"]))
+            if initial_pose is not None and not bool(self.map.is_free(*initial_pose[:2])):
+                raise UsageError(
+                    f"parameter initial_pose: ({initial_pose[0]:g}, {initial_pose[1]:g}) is "
+                    f"outside the free space of {p['map_yaml']}"
+                )
+        elif initial_pose is not None and not all(math.isfinite(v) for v in initial_pose):
+            raise UsageError("parameter initial_pose: must be finite")
+        self._static: dict[str, list] = {}  # sonar frames per robot (one /tf_static message holds them all)
+        self.tf_publishers: tuple = ()
+        if self.tf_broadcast:
+            self.pub_tf = self.create_publisher(tf.TFMessage, "/tf", tf.TF_QOS)
+            self.pub_tf_static = self.create_publisher(tf.TFMessage, "/tf_static", tf.TF_STATIC_QOS)
+            self.tf_publishers = (self.pub_tf, self.pub_tf_static)
+        if self.map is None:
+            self.create_subscription(OccupancyGrid, "map", self._on_map, LATCHED)
+        self.host = None
+        self.robot = None
+        if bool(p["host_robots"]):
+            self.host = RobotHost(self, self._add_robot)
+        else:
+            self.robot = MclRobot(self, "", self.config, initial_pose)
+        src = p["map_yaml"] or "the 'map' topic"
+        self.get_logger().info(
+            f"mcl ready: map from {src}, {self.config.max_particles} particles max, "
+            f"sensor_model={self.config.sensor_model}, "
+            + ("hosting robots (add_robot)" if self.host is not None else f"seed={self.config.seed}")
+        )
+
+    @property
+    def mcl(self) -> MonteCarloLocalization | None:
+        """The filter of the node's own robot (None in host mode or before the first sensor pair)."""
+        return self.robot.mcl if self.robot is not None else None
+
+    def _add_robot(self, name: str, seed: int) -> MclRobot:
+        return MclRobot(self, name, dataclasses.replace(self.config, seed=int(seed)))
+
+    def robots(self) -> list[MclRobot]:
+        """The hosted robots (the node's own one without host_robots)."""
+        return [self.robot] if self.robot is not None else list(self.host.robots.values())
+
+    def publish_sonar_frames(self, robot: MclRobot, transforms: list) -> None:
+        """Publish every robot's sonar frames in one /tf_static message (tf2_ros's static broadcaster does)."""
+        if not self.tf_broadcast:
+            return
+        if transforms:
+            self._static[robot.name] = transforms
+        else:
+            self._static.pop(robot.name, None)
+        self.pub_tf_static.publish(tf.tf_message(t for ts in self._static.values() for t in ts))
+
+    def _on_map(self, msg: OccupancyGrid) -> None:
+        try:
+            new_map = conv.map_from_occupancy_grid(msg)
+        except LocalizationError as exc:
+            self.get_logger().error(f"{exc}; map ignored")
+            return
+        if self.map is not None and np.array_equal(new_map.occupied, self.map.occupied):
+            return
+        self.map = new_map
+        for robot in self.robots():
+            robot.map_changed()
 
 
 main = main_wrapper(MclNode, name="mcl")

@@ -7,6 +7,7 @@ wait until :func:`wait_for_subscribers` says the match is complete, or use
 
 from __future__ import annotations
 
+import threading
 import time
 from typing import Callable
 
@@ -19,10 +20,51 @@ class GraphTimeout(TimeoutError):
     """A graph condition (matched endpoints, topic, service) did not hold within the timeout."""
 
 
+class WaitCancelled(RuntimeError):
+    """A :class:`ThreadWaiter` was cancelled (the run is stopping) while a thread waited on it."""
+
+
+class ThreadWaiter:
+    """Stands in for the executor in the waits of one thread while another thread spins the executor.
+
+    Every wait of this module and of :mod:`haql_ros.service` calls ``executor.spin_once(timeout_sec)`` until its
+    condition holds; given a ThreadWaiter instead, the waiting thread sleeps until a callback of the spinning
+    thread calls :meth:`notify` (or the slice ends). A notification that comes before the wait is kept, so none
+    is lost between a condition check and the sleep. :meth:`cancel` makes every later wait raise
+    :class:`WaitCancelled`.
+    """
+
+    def __init__(self) -> None:
+        self._cond = threading.Condition()
+        self._pending = False
+        self._cancelled = ""
+
+    def notify(self, *_args) -> None:
+        """Wake the waiting thread (usable as a callback: arguments are ignored)."""
+        with self._cond:
+            self._pending = True
+            self._cond.notify_all()
+
+    def cancel(self, why: str = "cancelled") -> None:
+        """Make the waiting thread stop at its next wait."""
+        with self._cond:
+            self._cancelled = why
+            self._cond.notify_all()
+
+    def spin_once(self, timeout_sec: float | None = None) -> None:
+        """Sleep until :meth:`notify` (or ``timeout_sec``); raise :class:`WaitCancelled` after :meth:`cancel`."""
+        with self._cond:
+            if not self._pending and not self._cancelled:
+                self._cond.wait(timeout_sec)
+            self._pending = False
+            if self._cancelled:
+                raise WaitCancelled(self._cancelled)
+
+
 def wait_until(
     condition: Callable[[], bool], executor: Executor, timeout_sec: float, what: str, slice_sec: float = 0.02
 ) -> None:
-    """Spin ``executor`` in short slices until ``condition()`` is true.
+    """Spin ``executor`` (or sleep on a :class:`ThreadWaiter`) in short slices until ``condition()`` is true.
 
     Raises:
         GraphTimeout: naming ``what`` when ``timeout_sec`` passes first.

@@ -26,7 +26,8 @@ def call_service(client: Client, request: Any, executor: Executor, timeout_sec: 
     Args:
         client: the service client (its node must be added to ``executor``).
         request: the request message.
-        executor: executor that spins the client's node; not spun in another thread.
+        executor: executor that spins the client's node, not spun in another thread; or the
+            :class:`haql_ros.graph.ThreadWaiter` of this thread when another thread spins it.
         timeout_sec: maximum wait for the response, seconds.
 
     Returns:
@@ -36,6 +37,9 @@ def call_service(client: Client, request: Any, executor: Executor, timeout_sec: 
         ServiceTimeout: no response within ``timeout_sec`` (the pending request is dropped).
     """
     future = client.call_async(request)
+    notify = getattr(executor, "notify", None)  # a haql_ros.graph.ThreadWaiter: woken when the answer comes
+    if notify is not None:
+        future.add_done_callback(notify)
     deadline = time.monotonic() + timeout_sec
     while not future.done():
         remaining = deadline - time.monotonic()
@@ -62,7 +66,8 @@ def wait_for_service(client: Client, executor: Executor, timeout_sec: float = 10
             raise ServiceTimeout(f"service {client.srv_name} not available after {timeout_sec:g} s")
         # wait_for_service sleeps on graph events; short slices keep the executor responsive.
         client.wait_for_service(timeout_sec=min(remaining, 0.05))
-        executor.spin_once(timeout_sec=0.0)
+        if not hasattr(executor, "notify"):  # a ThreadWaiter: another thread spins
+            executor.spin_once(timeout_sec=0.0)
 
 
 class ServiceCaller:

@@ -38,8 +38,10 @@ def pose2d_from_msg(msg: Pose2DMsg) -> Pose2D:
     return Pose2D(float(msg.x), float(msg.y), float(msg.theta))
 
 
-def odometry_msg(pose: Pose2D, stamp: Time, frame_id: str, covariance: np.ndarray | None = None) -> Odometry:
-    """nav_msgs/Odometry of a planar pose (child frame base_link); ``covariance`` is 3x3 over (x, y, theta).
+def odometry_msg(
+    pose: Pose2D, stamp: Time, frame_id: str, covariance: np.ndarray | None = None, child: str = BASE_FRAME
+) -> Odometry:
+    """nav_msgs/Odometry of a planar pose (child frame ``child``); ``covariance`` is 3x3 over (x, y, theta).
 
     The 6x6 pose covariance (x, y, z, roll, pitch, yaw) gets the planar block; z/roll/pitch are fixed
     (variance 0). Twist is zero: the robot is at rest after every macro-action.
@@ -47,7 +49,7 @@ def odometry_msg(pose: Pose2D, stamp: Time, frame_id: str, covariance: np.ndarra
     msg = Odometry()
     msg.header.stamp = stamp
     msg.header.frame_id = frame_id
-    msg.child_frame_id = BASE_FRAME
+    msg.child_frame_id = child
     msg.pose.pose.position.x = float(pose.x)
     msg.pose.pose.position.y = float(pose.y)
     set_yaw(msg.pose.pose.orientation, pose.theta)
@@ -60,12 +62,18 @@ def odometry_msg(pose: Pose2D, stamp: Time, frame_id: str, covariance: np.ndarra
 
 
 def sonar_msg(
-    ranges: np.ndarray, mounts: np.ndarray, cone_width: float, min_range: float, max_range: float, stamp: Time
+    ranges: np.ndarray,
+    mounts: np.ndarray,
+    cone_width: float,
+    min_range: float,
+    max_range: float,
+    stamp: Time,
+    frame_id: str = BASE_FRAME,
 ) -> SonarArray:
-    """haql_msgs/SonarArray in base_link; ``mounts`` is (n, 3): x, y, beam angle of each sonar."""
+    """haql_msgs/SonarArray in ``frame_id`` (base_link); ``mounts`` is (n, 3): x, y, beam angle of each sonar."""
     msg = SonarArray()
     msg.header.stamp = stamp
-    msg.header.frame_id = BASE_FRAME
+    msg.header.frame_id = frame_id
     msg.ranges = [float(r) for r in ranges]
     msg.beam_angles = [float(a) for a in mounts[:, 2]]
     msg.mount_x = [float(v) for v in mounts[:, 0]]

@@ -38,6 +38,9 @@ from .progress import RunProgress
 
 __all__ = ["GraphRun", "main", "session_parameters"]
 
+DEFAULT_CONCURRENCY = 8
+"""Sessions in flight by default (multi-robot graph; measured with ``haql-robot-bench --concurrency``)."""
+
 CLOUD_EVERY = 20
 """The mcl node publishes ``particle_cloud`` every this many updates in launched runs (node default 5): at 150-200
 actions/s that is still 8-10 clouds per second for Foxglove, and a quarter of the bytes the recorder compresses."""
@@ -138,7 +141,9 @@ def session_parameters(
     ``learner``: LearnerConfig fields; ``geometry``: state grid / goal parameters; ``sim``: extra SimConfig fields;
     ``recorders``: the nodes that subscribe to ``learning_step`` and ``episode_summary`` from the start (the
     recorder, and the scene node when it runs): the learner takes its first step only once all of them did, so
-    the bag cannot miss the first steps (another subscriber alone must not let it start).
+    the bag cannot miss the first steps (another subscriber alone must not let it start). The simulator and mcl
+    offer their services only once the recorder matched each of their topics (``/tf`` included), so the bag
+    cannot miss the first reset either.
     The nodes that consume time run on the simulator's ``/clock`` (``use_sim_time``); the recorder, as rosbag2 by
     default, logs DDS receive times (wall clock), which the throughput figures are measured from.
     """
@@ -147,8 +152,15 @@ def session_parameters(
     m = {"map_yaml": map_yaml} if map_yaml else {}
     sim_time = {"use_sim_time": True}  # the simulator's /clock; it is the clock source itself
     return {
-        "simulator": {"seed": sim_seed, **m, **(sim or {})},
-        "mcl": {"seed": mcl_seed, **particle_bounds(particles), "particle_cloud_every": CLOUD_EVERY, **m, **sim_time},
+        "simulator": {"seed": sim_seed, "wait_for_subscribers": 1, **m, **(sim or {})},
+        "mcl": {
+            "seed": mcl_seed,
+            "wait_for_subscribers": 1,
+            **particle_bounds(particles),
+            "particle_cloud_every": CLOUD_EVERY,
+            **m,
+            **sim_time,
+        },
         "heuristic": {"eta": float(learner.get("eta", 5.0)), "wait_for_subscribers": 1, **geometry, **sim_time},
         "learner": {
             **learner,
@@ -163,13 +175,53 @@ def session_parameters(
     }
 
 
-def _read_progress(path: Path) -> tuple[int, int, int, int] | None:
-    """The learner's progress line ``episode step episodes_done actions``, None before the first one."""
+def graph_parameters(
+    runs: list[tuple[str, int]],
+    concurrency: int,
+    seed: int,
+    learner: dict,
+    particles: int,
+    timeout: float,
+    map_yaml: str = "",
+    geometry: dict | None = None,
+    sim: dict | None = None,
+    recorders: int = 1,
+    cloud_every: int = 0,
+) -> dict[str, dict]:
+    """ROS parameters of the multi-robot graph: one simulator, mcl, heuristic and learner node for every run.
+
+    The simulator, mcl and heuristic nodes host robots (``host_robots``); the learner runs ``runs``
+    (``(algorithm, session)`` pairs), ``concurrency`` at a time, each robot under ``ALGORITHM/sNN`` with the seeds
+    of :func:`session_parameters` (so session k's episodes are the same as when it runs alone). Nobody runs on
+    simulated time: each world has its own clock, every message carries its sensor stamp. A robot's services
+    appear only once ``recorders`` subscribers matched its topics, so the bag misses nothing.
+    """
+    geometry = geometry or {}
+    m = {"map_yaml": map_yaml} if map_yaml else {}
+    host = {"host_robots": True, "wait_for_subscribers": 1}  # the recorder
+    return {
+        "simulator": {**host, **m, **(sim or {})},
+        "mcl": {**host, **particle_bounds(particles), "particle_cloud_every": int(cloud_every), **m},
+        "heuristic": {**host, "eta": float(learner.get("eta", 5.0)), **geometry},
+        "learner": {
+            **learner,
+            **geometry,
+            "runs": "[" + ",".join(f'"{a}:{k}"' for a, k in runs) + "]",
+            "concurrency": int(concurrency),
+            "seed": seed,
+            "timeout": timeout,
+            "wait_for_subscribers": int(recorders),
+        },
+    }
+
+
+def _read_progress(path: Path) -> tuple[int, ...] | None:
+    """The learner's progress line ``episode step episodes_done actions [runs_done]``, None before the first one."""
     try:
-        values = tuple(int(v) for v in path.read_text().split())
-    except (OSError, ValueError):
+        values = tuple(int(v) for v in path.read_text().splitlines()[0].split())
+    except (OSError, ValueError, IndexError):
         return None
-    return values if len(values) == 4 else None
+    return values if len(values) in (4, 5) else None
 
 
 def port_problem(port: int, host: str = "127.0.0.1") -> str:
@@ -304,6 +356,47 @@ class GraphRun:
             for p in reversed(group):
                 p.stop()
 
+    def run_graph(self, params: dict[str, dict], progress=None) -> None:
+        """Start the multi-robot graph (:func:`graph_parameters`), wait for the learner, stop the nodes.
+
+        A node that dies stops the run with its name and the sessions in flight (the learner's progress file).
+        """
+        group = [self.start(name, params[name]) for name in ("simulator", "mcl", "heuristic")]
+        progress_file = self.log_dir / "progress.txt"
+        progress_file.unlink(missing_ok=True)
+        lrn = self.start("learner", {**params["learner"], "progress_file": str(progress_file)})
+        group.append(lrn)
+
+        def in_flight() -> str:
+            try:
+                lines = progress_file.read_text().splitlines()
+            except OSError:
+                return ""
+            return f" (sessions in flight: {lines[1]})" if len(lines) > 1 and lines[1].strip() else ""
+
+        try:
+            while True:
+                rc = lrn.poll()
+                if rc is not None:
+                    if rc != 0:
+                        raise LaunchError(f"node learner exited with code {rc}: {lrn.tail()} (log {lrn.log_path})")
+                    break
+                for p in group[:-1] + [q for q in (self.recorder, self.scene) if q is not None]:
+                    rc = p.poll()
+                    if rc is not None:
+                        raise LaunchError(
+                            f"node {p.name} exited with code {rc}{in_flight()}: {p.tail()} (log {p.log_path})"
+                        )
+                problem = self.live_problem()
+                if problem:
+                    print(f"haql-launch: warning: {problem}", file=sys.stderr, flush=True)
+                if progress is not None:
+                    progress(_read_progress(progress_file))
+                time.sleep(0.05)
+        finally:
+            for p in reversed(group):
+                p.stop()
+
     def close(self) -> None:
         """Stop every process, the recorder last (the bag gets its summary), release the domain id."""
         for p in reversed(self.procs):
@@ -390,6 +483,21 @@ def _parser() -> argparse.ArgumentParser:
     )
     p.add_argument("--live-port", type=int, default=8765, help="port of the live view (8765, Foxglove's default)")
     p.add_argument("--live-topics", default="", help="comma-separated topics for the live view (default: all)")
+    p.add_argument(
+        "--concurrency",
+        type=int,
+        default=DEFAULT_CONCURRENCY,
+        help=f"sessions in flight (default {DEFAULT_CONCURRENCY}, measured: README, Benchmarks): above 1 one "
+        "simulator, mcl, heuristic and learner process hosts every session, each under its namespace "
+        "ALGORITHM/sNN (haql_ros.robots); 1 = one session at a time in the root namespace, fresh nodes per session",
+    )
+    p.add_argument(
+        "--particle-cloud-every",
+        type=int,
+        default=-1,
+        help="mcl publishes particle_cloud every N updates (0 = never; default: 20 when at most two sessions run, "
+        f"else 0: a 10,000-particle cloud is 560 kB, and the paper-scale run makes {2_490_000:,} updates)",
+    )
     p.add_argument("--no-scene", action="store_true", help="do not start the scene node (markers)")
     p.add_argument(
         "--no-progress", action="store_true", help="no progress bar (it is off anyway when stderr is not a terminal)"
@@ -419,6 +527,10 @@ def _check_flags(a) -> tuple[list[str], dict, dict, dict]:
         raise _Usage(f"--algorithms must be a subset of q,haql, got {a.algorithms!r}")
     if a.sessions < 1 or a.first_session < 0 or a.particles < 1 or a.seed < 0:
         raise _Usage("--sessions and --particles must be >= 1, --first-session and --seed >= 0")
+    if a.concurrency < 1:
+        raise _Usage(f"--concurrency must be >= 1, got {a.concurrency}")
+    if a.particle_cloud_every < -1:
+        raise _Usage(f"--particle-cloud-every must be >= 0, got {a.particle_cloud_every}")
     try:
         learner = {**config_values(a, LearnerConfig, exclude=("algorithm",)), "timeout": a.timeout}
         gtable = geometry_parameters()
@@ -492,9 +604,11 @@ def main(argv=None) -> int:
     t0 = time.perf_counter()
     try:
         print(f"haql-launch: run {name}, ROS_DOMAIN_ID={run.domain_id}, bag {bag}, logs {run.log_dir}", flush=True)
+        runs = [(alg, k) for alg in algs for k in range(a.first_session, a.first_session + a.sessions)]
+        concurrency = min(a.concurrency, len(runs))
         run.start_recorder()
         observers = 1  # the learner waits for the recorder (and the scene node) before its first step
-        if not a.no_scene:
+        if not a.no_scene and concurrency == 1:  # the scene node draws the root-namespace robot
             run.start_scene()
             observers += 1
         if a.live:
@@ -506,17 +620,37 @@ def main(argv=None) -> int:
                 "docs/foxglove/haql_layout.json)",
                 flush=True,
             )
-        bar = RunProgress(
-            len(algs) * a.sessions, int(learner.get("episodes", LearnerConfig.episodes)), enabled=not a.no_progress
-        )
-        for alg in algs:
-            for k in range(a.first_session, a.first_session + a.sessions):
+        cloud_every = a.particle_cloud_every if a.particle_cloud_every >= 0 else (CLOUD_EVERY if len(runs) <= 2 else 0)
+        sim = {"translation_stop": a.translation_stop}
+        bar = RunProgress(len(runs), int(learner.get("episodes", LearnerConfig.episodes)), enabled=not a.no_progress)
+        if concurrency > 1:
+            print(
+                f"haql-launch: {len(runs)} sessions, {concurrency} in flight, one process per node kind "
+                "(namespaces ALGORITHM/sNN)",
+                flush=True,
+            )
+            params = graph_parameters(
+                runs,
+                concurrency,
+                a.seed,
+                learner,
+                a.particles,
+                a.timeout,
+                a.map,
+                geometry,
+                sim,
+                observers,
+                cloud_every,
+            )
+            run.run_graph(params, progress=lambda pr: bar.update_many(pr, concurrency))
+        else:
+            for alg, k in runs:
                 t = time.perf_counter()
                 bar.start_session(f"{alg} {k}")
-                sim = {"translation_stop": a.translation_stop}
                 params = session_parameters(
                     alg, k, a.seed, learner, a.particles, a.timeout, a.map, geometry, sim, recorders=observers
                 )
+                params["mcl"]["particle_cloud_every"] = cloud_every
                 run.run_session(alg, k, params, progress=bar.update)
                 bar.end_session()
                 bar.write(f"haql-launch: {alg} session {k} done in {time.perf_counter() - t:.1f} s")

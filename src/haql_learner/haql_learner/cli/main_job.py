@@ -67,7 +67,8 @@ def main(argv=None) -> int:
             file=sys.stderr,
         )
         return 2
-    extra = ["--overwrite"] if a.overwrite else []
+    # one robot at a time in the root namespace: the scene node draws it, the live view shows it as ROS users expect
+    extra = ["--concurrency", "1"] + (["--overwrite"] if a.overwrite else [])
     if a.live:
         extra += ["--live", "--live-port", str(a.live_port)]
     if a.no_progress:

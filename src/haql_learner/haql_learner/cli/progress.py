@@ -63,6 +63,18 @@ class RunProgress:
         )
         self.bar.refresh()
 
+    def update_many(self, progress, in_flight: int) -> None:
+        """Multi-robot runs: the learner's ``(episode, step, episodes_done, actions, runs_done)`` over all sessions."""
+        if self.bar is None or progress is None or len(progress) < 5:
+            return
+        _, _, done, actions, runs_done = progress
+        rate = actions / max(time.monotonic() - self._t0, 1e-9)
+        self.bar.n = done
+        self.bar.set_postfix_str(
+            f"{runs_done}/{self.sessions} sessions done, {in_flight} in flight, {rate:.0f} actions/s", refresh=False
+        )
+        self.bar.refresh()
+
     def end_session(self) -> None:
         """The current session finished."""
         self.sessions_done += 1

@@ -10,20 +10,20 @@ Sec. 4, 6.3):
   the thresholded sketch (``structure/sketch``) as nav_msgs/OccupancyGrid (for the bag, Foxglove and RViz);
 * ``query_heuristic`` (haql_msgs/QueryHeuristic) answers pi^H(s) of the last built heuristic;
 * with ``wait_for_subscribers`` N the service is offered only once each of the three latched topics has N
-  subscribers (a timer checks; nothing sleeps), so a recorder started with the graph never misses them.
+  subscribers (a timer checks; nothing sleeps), so a recorder started with the graph never misses them;
+* with ``host_robots`` it serves many robots, each added by ``add_robot`` under its namespace
+  (``<name>/build_heuristic``, ``<name>/heuristic``; :mod:`haql_ros.robots`).
 """
 
 from __future__ import annotations
-
-import time
 
 import numpy as np
 from haql_core.params import Param
 from haql_ros.node_main import UsageError, main_wrapper
 from haql_ros.params import ConfigNode, declare_config
 from haql_ros.qos import LATCHED
+from haql_ros.robots import HOST_PARAMETERS, RobotHost, RobotPort, offer_when_matched
 from nav_msgs.msg import OccupancyGrid
-from rclpy.clock import Clock, ClockType
 
 from haql_msgs.msg import Heuristic
 from haql_msgs.srv import BuildHeuristic, QueryHeuristic
@@ -53,60 +53,54 @@ _PARAMS = {
         choices=TIE_BREAKS,
     ),
     "eta": Param(5.0, "eta of Eq. (12), reported in the Heuristic message (the learner applies it)", 0.0, 1e6),
-    "wait_for_subscribers": Param(
-        0,
-        "offer build_heuristic only once `structure/visits`, `structure/sketch` and "
-        "`heuristic` each have this many subscribers (at most 10 s; the launcher sets 1: "
-        "the recorder)",
-        0,
-        1000,
-    ),
 }
 
-_SUBSCRIBER_WAIT = 10.0
-"""Seconds the node waits for ``wait_for_subscribers`` before offering its service anyway (with a warning)."""
+
+class HeuristicRobot:
+    """The heuristic of one robot: ``build_heuristic`` / ``query_heuristic`` and its latched topics."""
+
+    def __init__(self, node: "HeuristicNode", name: str):
+        self.node = node
+        self.heuristic = None
+        self.port = port = RobotPort(node, name)
+        self.pub_visits = port.publisher(OccupancyGrid, "structure/visits", LATCHED)
+        self.pub_sketch = port.publisher(OccupancyGrid, "structure/sketch", LATCHED)
+        self.pub_heuristic = port.publisher(Heuristic, "heuristic", LATCHED)
+
+        def offer() -> None:
+            port.service(BuildHeuristic, "build_heuristic", lambda q, r: node.on_build(self, q, r))
+            port.service(QueryHeuristic, "query_heuristic", lambda q, r: node.on_query(self, q, r))
+
+        offer_when_matched(node, port, int(node.p["wait_for_subscribers"]), offer)
+
+    def close(self) -> None:
+        """Deliver the last messages, destroy the robot's entities."""
+        self.port.close()
 
 
 class HeuristicNode(ConfigNode):
     """The heuristic node (see the module docstring)."""
 
     def __init__(self):
-        """Parameters, topics; the services once the latched topics have their subscribers."""
+        """Parameters; one robot (or, with host_robots, add_robot); services once the topics have subscribers."""
         super().__init__("heuristic")
-        self.p = declare_config(self, {**_PARAMS, **geometry_parameters()}, readme="src/haql_learner/README.md")
+        table = {**_PARAMS, **HOST_PARAMETERS, **geometry_parameters()}
+        self.p = declare_config(self, table, readme="src/haql_learner/README.md")
         try:
             self.space, self.goal = geometry_from_values(self.p)
         except ValueError as exc:
             raise UsageError(f"parameter {str(exc).splitlines()[0]}") from None
-        self.heuristic = None
-        self.pub_visits = self.create_publisher(OccupancyGrid, "structure/visits", LATCHED)
-        self.pub_sketch = self.create_publisher(OccupancyGrid, "structure/sketch", LATCHED)
-        self.pub_heuristic = self.create_publisher(Heuristic, "heuristic", LATCHED)
-        self._offer_by = time.monotonic() + _SUBSCRIBER_WAIT
-        self._timer = None
-        if int(self.p["wait_for_subscribers"]) > 0:
-            # steady clock: with use_sim_time the ROS clock stands still until the first action
-            steady = Clock(clock_type=ClockType.STEADY_TIME)
-            self._timer = self.create_timer(0.02, self._offer_when_subscribed, clock=steady)
+        self.host = None
+        self.robot = None
+        if bool(self.p["host_robots"]):
+            self.host = RobotHost(self, lambda name, seed: HeuristicRobot(self, name))
         else:
-            self._offer()
+            self.robot = HeuristicRobot(self, "")
 
-    def _offer(self) -> None:
-        self.create_service(BuildHeuristic, "build_heuristic", self._on_build)
-        self.create_service(QueryHeuristic, "query_heuristic", self._on_query)
-
-    def _offer_when_subscribed(self) -> None:
-        """Timer: offer the services once every latched publisher has ``wait_for_subscribers`` subscribers."""
-        n = int(self.p["wait_for_subscribers"])
-        ready = min(p.get_subscription_count() for p in (self.pub_visits, self.pub_sketch, self.pub_heuristic)) >= n
-        if not ready and time.monotonic() < self._offer_by:
-            return
-        if not ready:
-            self.get_logger().warning(
-                f"offering build_heuristic with fewer than {n} subscribers on its topics after {_SUBSCRIBER_WAIT:g} s"
-            )
-        self.destroy_timer(self._timer)
-        self._offer()
+    @property
+    def heuristic(self):
+        """The last heuristic built for the node's own robot (None in host mode)."""
+        return self.robot.heuristic if self.robot is not None else None
 
     def _structure(self, request) -> StructureFromExploration:
         """The request's records as a StructureFromExploration of this node's state grid (ValueError if mis-sized)."""
@@ -122,7 +116,8 @@ class HeuristicNode(ConfigNode):
             setattr(st, name, got.reshape(want.shape))
         return st
 
-    def _on_build(self, request, response):
+    def on_build(self, robot: HeuristicRobot, request, response):
+        """``build_heuristic`` of ``robot``: pi^H from the request's records, published latched and returned."""
         thr = float(request.visit_threshold) if request.visit_threshold > 0 else float(self.p["visit_threshold"])
         conn = int(request.connectivity) or int(self.p["connectivity"])
         tie = str(request.tie_break) or str(self.p["tie_break"])
@@ -133,12 +128,12 @@ class HeuristicNode(ConfigNode):
             response.success = False
             response.message = f"build_heuristic: {exc}"
             return response
-        self.heuristic = h
+        robot.heuristic = h
         stamp = conv.stamp_to_ns(request.stamp)
         msg = conv.heuristic_msg(h, float(self.p["eta"]), stamp)
-        self.pub_visits.publish(conv.grid_msg(structure.visits, self.space, stamp))
-        self.pub_sketch.publish(conv.grid_msg(h.sketch.astype(float), self.space, stamp))
-        self.pub_heuristic.publish(msg)
+        robot.pub_visits.publish(conv.grid_msg(structure.visits, self.space, stamp))
+        robot.pub_sketch.publish(conv.grid_msg(h.sketch.astype(float), self.space, stamp))
+        robot.pub_heuristic.publish(msg)
         reached = h.defined_cells - len(h.goal_cells)
         response.success = reached > 0
         response.message = (
@@ -149,9 +144,10 @@ class HeuristicNode(ConfigNode):
         response.heuristic = msg
         return response
 
-    def _on_query(self, request, response):
+    def on_query(self, robot: HeuristicRobot, request, response):
+        """``query_heuristic`` of ``robot``: pi^H(s) of its last heuristic."""
         s = int(request.state)
-        h = self.heuristic
+        h = robot.heuristic
         if h is None or not 0 <= s < self.space.n_states or h.action(s) == NO_ACTION:
             response.defined = False
             return response
