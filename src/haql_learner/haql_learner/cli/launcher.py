@@ -38,8 +38,11 @@ from .progress import RunProgress
 
 __all__ = ["GraphRun", "main", "session_parameters"]
 
-DEFAULT_CONCURRENCY = 8
-"""Sessions in flight by default (multi-robot graph; measured with ``haql-robot-bench --concurrency``)."""
+DEFAULT_CONCURRENCY = 4
+"""Sessions in flight of ``--concurrency auto`` with more than two sessions. Measured (``haql-robot-bench --arena
+paper --sessions 8 --concurrency 1,2,4,8``, Q-learning, 1,500-step cap, README "The whole experiment through the
+node graph"): 118, 192, 208, 214 actions/s end to end on this 2-core machine (K = 1 restarts the nodes for every
+session); 4 is within 3 % of 8 with half the threads."""
 
 CLOUD_EVERY = 20
 """The mcl node publishes ``particle_cloud`` every this many updates in launched runs (node default 5): at 150-200
@@ -485,11 +488,11 @@ def _parser() -> argparse.ArgumentParser:
     p.add_argument("--live-topics", default="", help="comma-separated topics for the live view (default: all)")
     p.add_argument(
         "--concurrency",
-        type=int,
-        default=DEFAULT_CONCURRENCY,
-        help=f"sessions in flight (default {DEFAULT_CONCURRENCY}, measured: README, Benchmarks): above 1 one "
-        "simulator, mcl, heuristic and learner process hosts every session, each under its namespace "
-        "ALGORITHM/sNN (haql_ros.robots); 1 = one session at a time in the root namespace, fresh nodes per session",
+        default="auto",
+        help=f"sessions in flight: above 1 one simulator, mcl, heuristic and learner process hosts every session, "
+        "each under its namespace ALGORITHM/sNN (haql_ros.robots), no scene node; 1 = one session at a time in the "
+        f"root namespace, fresh nodes per session; auto (default) = 1 for at most two sessions, else "
+        f"{DEFAULT_CONCURRENCY} (measured: README, 'The whole experiment through the node graph')",
     )
     p.add_argument(
         "--particle-cloud-every",
@@ -527,8 +530,8 @@ def _check_flags(a) -> tuple[list[str], dict, dict, dict]:
         raise _Usage(f"--algorithms must be a subset of q,haql, got {a.algorithms!r}")
     if a.sessions < 1 or a.first_session < 0 or a.particles < 1 or a.seed < 0:
         raise _Usage("--sessions and --particles must be >= 1, --first-session and --seed >= 0")
-    if a.concurrency < 1:
-        raise _Usage(f"--concurrency must be >= 1, got {a.concurrency}")
+    if a.concurrency != "auto" and not (a.concurrency.isdigit() and int(a.concurrency) >= 1):
+        raise _Usage(f"--concurrency must be auto or an integer >= 1, got {a.concurrency!r}")
     if a.particle_cloud_every < -1:
         raise _Usage(f"--particle-cloud-every must be >= 0, got {a.particle_cloud_every}")
     try:
@@ -605,7 +608,8 @@ def main(argv=None) -> int:
     try:
         print(f"haql-launch: run {name}, ROS_DOMAIN_ID={run.domain_id}, bag {bag}, logs {run.log_dir}", flush=True)
         runs = [(alg, k) for alg in algs for k in range(a.first_session, a.first_session + a.sessions)]
-        concurrency = min(a.concurrency, len(runs))
+        wanted = (1 if len(runs) <= 2 else DEFAULT_CONCURRENCY) if a.concurrency == "auto" else int(a.concurrency)
+        concurrency = min(wanted, len(runs))
         run.start_recorder()
         observers = 1  # the learner waits for the recorder (and the scene node) before its first step
         if not a.no_scene and concurrency == 1:  # the scene node draws the root-namespace robot

@@ -33,6 +33,7 @@ import time
 from pathlib import Path
 
 import numpy as np
+import rclpy
 from geometry_msgs.msg import PoseWithCovarianceStamped
 from haql_ros.graph import GraphTimeout, ThreadWaiter, WaitCancelled, wait_for_publishers, wait_for_subscribers
 from haql_core.params import Param, build_config
@@ -40,7 +41,7 @@ from haql_ros.node_main import FatalError, UsageError, main_wrapper
 from haql_ros.params import ConfigNode, declare_config
 from haql_ros.qos import LOSSLESS, RELIABLE
 from haql_ros.robots import MainThreadCalls, RobotPort
-from haql_ros.service import ServiceCaller, ServiceTimeout, call_service
+from haql_ros.service import ServiceCaller, ServiceTimeout
 from rclpy.executors import SingleThreadedExecutor
 from rclpy.node import Node
 from std_srvs.srv import Empty, Trigger
@@ -117,11 +118,13 @@ def learner_node_parameters() -> dict:
 class GraphEnvironment:
     """RobotEnvironment over the ROS graph (simulator services + localization topic)."""
 
-    def __init__(self, node: Node, executor, pose_topic: str, relocalize: str, timeout: float, port=None):
+    def __init__(self, node: Node, executor, pose_topic: str, relocalize: str, timeout: float, port=None, rare=None):
         """Create clients and subscriptions on ``node`` (spun by ``executor``).
 
         ``executor`` may be a :class:`haql_ros.graph.ThreadWaiter` when another thread spins the node; ``port``
-        (a :class:`haql_ros.robots.RobotPort`) puts every name under a robot's namespace and owns the entities.
+        (a :class:`haql_ros.robots.RobotPort`) puts every name under a robot's namespace and owns the entities;
+        ``rare`` = (port, executor) takes the clients called once per episode (reset, relocalization, republish)
+        off ``node``, whose wait set then holds only the per-action entities (rclpy rebuilds it every wake-up).
         """
         self.node, self.executor, self.timeout = node, executor, timeout
         self._notify = getattr(executor, "notify", None)
@@ -131,9 +134,10 @@ class GraphEnvironment:
         self.sub_pose = port.subscription(PoseWithCovarianceStamped, pose_topic, self._on_pose, LOSSLESS)
         self._first_reset = True
         self.execute = port.caller(ExecuteAction, "execute_action", executor, timeout)
-        self.reset_srv = port.caller(ResetRobot, "reset", executor, timeout)
-        self.republish = port.caller(Trigger, "republish", executor, timeout)
-        self.relocalize = port.caller(Empty, relocalize, executor, timeout) if relocalize else None
+        rport, rexec = rare or (port, executor)
+        self.reset_srv = rport.caller(ResetRobot, "reset", rexec, timeout)
+        self.republish = rport.caller(Trigger, "republish", rexec, timeout)
+        self.relocalize = rport.caller(Empty, relocalize, rexec, timeout) if relocalize else None
         self.pose_topic = port.topic(pose_topic)
         self.last_stamp_ns = 0
 
@@ -219,10 +223,21 @@ class LearnerRun:
         self.pub_episode = port.publisher(EpisodeSummary, "episode_summary", RELIABLE)
         self.pub_policy = port.publisher(GreedyPolicy, "greedy_policy", RELIABLE)
         self.executor = executor
+        self.rare_node = self.rare_executor = None
+        rare = None
+        if name:  # multi-robot: the once-per-episode clients live on a node of their own, spun by this session
+            self.rare_node = rclpy.create_node(
+                "learner", namespace="/" + name, context=node.context, start_parameter_services=False
+            )
+            self.rare_executor = SingleThreadedExecutor(context=node.context)
+            self.rare_executor.add_node(self.rare_node)
+            rare = (RobotPort(self.rare_node, ""), self.rare_executor)
         self.env = GraphEnvironment(
-            node, executor, node.p["pose_topic"], node.p["relocalize_service"], timeout, port=port
+            node, executor, node.p["pose_topic"], node.p["relocalize_service"], timeout, port=port, rare=rare
         )
-        self.build = port.caller(BuildHeuristic, "build_heuristic", executor, timeout)
+        rport, rexec = rare or (port, executor)
+        self.build = rport.caller(BuildHeuristic, "build_heuristic", rexec, timeout)
+        self._rare = rare
         self._learner = None
         self._last_step_ns = 0
         self.config = dataclasses.replace(node.config, algorithm=algorithm)
@@ -325,6 +340,23 @@ class LearnerRun:
         """
         self.port.wait_acknowledged(10.0)
         (in_main or (lambda fn: fn()))(self.port.destroy)
+        if self.rare_node is not None:  # spun by this thread only
+            self.rare_executor.remove_node(self.rare_node)
+            self.rare_node.destroy_node()
+            self.rare_executor.shutdown(timeout_sec=0)
+
+    def host_call(self, srv_type, host: str, request) -> None:
+        """``/<host>/add_robot`` or ``remove_robot`` for this session (FatalError when refused)."""
+        verb = "add_robot" if srv_type is AddRobot else "remove_robot"
+        port, executor = self._rare
+        caller = port.caller(srv_type, f"/{host}/{verb}", executor, float(self.node.p["timeout"]))
+        try:
+            caller.wait_ready()
+            res = caller(request)
+        except ServiceTimeout as exc:
+            raise FatalError(f"{exc} (is the {host} node running with host_robots:=true?)") from None
+        if not res.success:
+            raise FatalError(f"{caller.client.srv_name}: {res.message}")
 
 
 class LearnerNode(ConfigNode):
@@ -405,11 +437,9 @@ class LearnerNode(ConfigNode):
         """Host every run under its namespace, ``concurrency`` threads at a time; this thread spins the node."""
         hosts = [h for h in self.p["robot_hosts"] if h]
         timeout = float(self.p["timeout"])
-        adders = {h: ServiceCaller(self, AddRobot, f"/{h}/add_robot", self.executor_, timeout) for h in hosts}
-        removers = {h: ServiceCaller(self, RemoveRobot, f"/{h}/remove_robot", self.executor_, timeout) for h in hosts}
-        try:
-            for c in (*adders.values(), *removers.values()):
-                c.wait_ready()
+        try:  # every host is up before the first session starts (the sessions make their own clients)
+            for h in hosts:
+                ServiceCaller(self, AddRobot, f"/{h}/add_robot", self.executor_, timeout).wait_ready()
         except ServiceTimeout as exc:
             raise FatalError(f"{exc} (are the nodes running with host_robots:=true?)") from None
         queue = list(self.runs)
@@ -418,19 +448,6 @@ class LearnerNode(ConfigNode):
         errors: list[str] = []
         waiters: list[ThreadWaiter] = []
         qlock = threading.Lock()
-
-        def host_call(callers, host, request):
-            waiter = ThreadWaiter()
-            with qlock:
-                waiters.append(waiter)
-            c = callers[host]
-            try:
-                res = call_service(c.client, request, waiter, timeout)
-            finally:
-                with qlock:
-                    waiters.remove(waiter)
-            if not res.success:
-                raise FatalError(f"{c.client.srv_name}: {res.message}")
 
         def worker() -> None:
             while not errors:
@@ -451,7 +468,7 @@ class LearnerNode(ConfigNode):
                 try:
                     run = in_main(functools.partial(LearnerRun, self, name, alg, k, waiter))
                     for h in hosts:  # localization before the simulator: it listens before the first reading
-                        host_call(adders, h, AddRobot.Request(name=name, seed=int(seeds.get(h.split("/")[-1], 0))))
+                        run.host_call(AddRobot, h, AddRobot.Request(name=name, seed=int(seeds.get(h, 0))))
                         added.append(h)
                     results[name] = run.run()
                     self.count(runs=1)
@@ -463,16 +480,16 @@ class LearnerNode(ConfigNode):
                     return
                 finally:
                     if run is not None:
+                        if not errors:
+                            for h in added:
+                                try:
+                                    run.host_call(RemoveRobot, h, RemoveRobot.Request(name=name))
+                                except Exception as exc:  # noqa: BLE001 - reported with the session's name
+                                    errors.append(f"{name}: {exc}")
                         try:
                             run.close(in_main)
                         except Exception:  # noqa: BLE001 - stopping anyway
                             pass
-                    if not errors:
-                        for h in added:
-                            try:
-                                host_call(removers, h, RemoveRobot.Request(name=name))
-                            except Exception as exc:  # noqa: BLE001
-                                errors.append(f"{name}: remove_robot on {h}: {exc}")
                     with qlock:
                         waiters.remove(waiter)
                     with self._lock:
