@@ -214,8 +214,11 @@ def main():
     lease = claim_domain_id()
     os.environ["ROS_DOMAIN_ID"] = str(lease.domain_id)
     os.environ["ROS_AUTOMATIC_DISCOVERY_RANGE"] = "LOCALHOST"
+    busy = ["--busy-sim", str(a.busy_sim), "--busy-mcl", str(a.busy_mcl)]
     procs = [
-        subprocess.Popen([sys.executable, __file__, "--role", r, "--robots", str(a.robots), "--executor", a.executor])
+        subprocess.Popen(
+            [sys.executable, __file__, "--role", r, "--robots", str(a.robots), "--executor", a.executor, *busy]
+        )
         for r in ("sim", "mcl")
     ]
     if a.recorder:

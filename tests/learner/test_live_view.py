@@ -104,14 +104,16 @@ async def _client(port: int, deadline: float) -> tuple[dict, dict]:
 
 @pytest.fixture(scope="module")
 def live_run(tmp_path_factory):
-    """One short graph run with the live view; run a second time if the first missed data (issue 15's known
-    start-up races: a channel's on-demand subscription or the recorder's /tf match can come too late in a run
-    this short). Two incomplete runs fail the tests."""
+    """One short graph run with the live view; run a second time if a live consumer missed data. The live view
+    and the scene node only listen (they never hold the loop back), so like any live view they see a topic from
+    the moment their subscription matched its publisher: in a run of a few seconds a client can miss a topic or
+    the scene its sonar cones. The bag never misses anything (tested below, without a rerun's help: the rerun
+    looks only at what the live consumers saw). Two incomplete runs fail the tests."""
     for attempt in range(2):
         out = _live_run(tmp_path_factory.mktemp(f"live{attempt}"))
-        got = _bag(out["bag"], ["/tf", "/scene/sonar"]) if out["bag"].exists() else {"/tf": [], "/scene/sonar": []}
+        got = _bag(out["bag"], ["/scene/sonar"]) if out["bag"].exists() else {"/scene/sonar": []}
         cones = any(m.markers for _, m in got["/scene/sonar"])
-        if out["rc"] != 0 or (len(out.get("decoded", {})) == len(WANTED) and got["/tf"] and cones):
+        if out["rc"] != 0 or (len(out.get("decoded", {})) == len(WANTED) and cones):
             break
     return out
 
@@ -227,11 +229,10 @@ def test_tf_tree_chains_map_odom_base_link_and_equals_the_estimate(live_run):
     assert set(edges) == {("odom", "base_link"), ("map", "odom"), ("map", "base_link_truth")}
     poses = {_ns(m.header.stamp): m.pose.pose for _, m in data["/mcl_pose"]}
     assert len(poses) > EPISODES * 5
-    # Known start-up race (README, "Watching a run"): the recorder can match a node's /tf publisher after the
-    # first reset's transform went out; every later stamp must be there.
-    first = min(poses)
-    assert set(poses) - set(edges[("map", "odom")]) <= {first} and set(edges[("map", "odom")]) <= set(poses)
-    assert set(poses) - set(edges[("odom", "base_link")]) <= {first}
+    # Every stamp, the first reset's included: the simulator and mcl offer their services only once the recorder
+    # matched each of their topics, /tf too (haql_ros.robots.offer_when_matched; issue 15's start-up race).
+    assert set(poses) == set(edges[("map", "odom")])
+    assert set(poses) <= set(edges[("odom", "base_link")])
     for stamp, p in poses.items():
         if stamp not in edges[("map", "odom")] or stamp not in edges[("odom", "base_link")]:
             continue
@@ -239,7 +240,7 @@ def test_tf_tree_chains_map_odom_base_link_and_equals_the_estimate(live_run):
         assert math.isclose(x, p.position.x, abs_tol=1e-9) and math.isclose(y, p.position.y, abs_tol=1e-9)
         assert abs(math.remainder(th - _yaw(p.orientation), 2 * math.pi)) < 1e-9
     truths = edges[("map", "base_link_truth")]
-    assert {_ns(m.header.stamp) for _, m in data["/ground_truth"]} - set(truths) <= {first}  # the same race
+    assert {_ns(m.header.stamp) for _, m in data["/ground_truth"]} <= set(truths)
     for _, m in data["/ground_truth"]:
         if _ns(m.header.stamp) not in truths:
             continue

@@ -157,3 +157,21 @@ def test_simulator_hosts_robots_under_their_namespaces_and_refuses_bad_names(ros
     assert call(remove, RemoveRobot.Request(name="q/s00")).success
     ros.wait_until(lambda: not act.service_is_ready(), "the removed robot's services to go", timeout=10.0)
     assert node.alive
+
+
+def test_robot_bench_multi_session_mode_reports_each_concurrency(tmp_path, capsys):
+    import json
+
+    from haql_learner.cli.bench import main
+
+    out = tmp_path / "bench.json"
+    args = ["--sessions", "2", "--concurrency", "2", "--episodes", "1", "--max-steps", "40", "--particles", "1000"]
+    assert main([*args, "--out", str(out)]) == 0
+    r = json.loads(out.read_text())
+    assert sorted(r["in_process"]["steps"]) == ["q/0", "q/1"]
+    (row,) = r["graph"]
+    assert row["concurrency"] == 2 and row["same_steps"]
+    assert row["graph"]["sessions"] == r["in_process"]["steps"]
+    assert row["graph"]["actions"] == sum(sum(v) for v in r["in_process"]["steps"].values())
+    assert set(row["graph"]["cpu_ms_per_action"]) == {"simulator", "mcl", "heuristic", "learner", "recorder"}
+    assert "graph, concurrency 2:" in capsys.readouterr().out
