@@ -332,22 +332,29 @@ class GraphRun:
             lp = {**lp, "progress_file": str(progress_file)}
         lrn = self.start("learner", lp, tag)
         group.append(lrn)
+        self._supervise(group, progress_file, progress, lambda: f" during {algorithm} session {session}")
+
+    def _supervise(self, group: list, progress_file: Path, progress, context) -> None:
+        """Wait for the learner (``group[-1]``), feeding ``progress`` from ``progress_file``; stop ``group`` after.
+
+        A node that exits early raises :class:`LaunchError` naming it, with ``context()`` (session, or sessions in
+        flight).
+        """
+        lrn = group[-1]
         try:
             while True:
                 rc = lrn.poll()
                 if rc is not None:
                     if rc != 0:
                         raise LaunchError(
-                            f"node learner exited with code {rc} in {algorithm} session {session}: "
-                            f"{lrn.tail()} (log {lrn.log_path})"
+                            f"node learner exited with code {rc}{context()}: {lrn.tail()} (log {lrn.log_path})"
                         )
                     break
                 for p in group[:-1] + [q for q in (self.recorder, self.scene) if q is not None]:
                     rc = p.poll()
                     if rc is not None:
                         raise LaunchError(
-                            f"node {p.name} exited with code {rc} during {algorithm} session "
-                            f"{session}: {p.tail()} (log {p.log_path})"
+                            f"node {p.name} exited with code {rc}{context()}: {p.tail()} (log {p.log_path})"
                         )
                 problem = self.live_problem()
                 if problem:
@@ -377,28 +384,7 @@ class GraphRun:
                 return ""
             return f" (sessions in flight: {lines[1]})" if len(lines) > 1 and lines[1].strip() else ""
 
-        try:
-            while True:
-                rc = lrn.poll()
-                if rc is not None:
-                    if rc != 0:
-                        raise LaunchError(f"node learner exited with code {rc}: {lrn.tail()} (log {lrn.log_path})")
-                    break
-                for p in group[:-1] + [q for q in (self.recorder, self.scene) if q is not None]:
-                    rc = p.poll()
-                    if rc is not None:
-                        raise LaunchError(
-                            f"node {p.name} exited with code {rc}{in_flight()}: {p.tail()} (log {p.log_path})"
-                        )
-                problem = self.live_problem()
-                if problem:
-                    print(f"haql-launch: warning: {problem}", file=sys.stderr, flush=True)
-                if progress is not None:
-                    progress(_read_progress(progress_file))
-                time.sleep(0.05)
-        finally:
-            for p in reversed(group):
-                p.stop()
+        self._supervise(group, progress_file, progress, in_flight)
 
     def close(self) -> None:
         """Stop every process, the recorder last (the bag gets its summary), release the domain id."""
