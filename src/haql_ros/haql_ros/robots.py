@@ -45,8 +45,7 @@ HOST_PARAMETERS = {
     "wait_for_subscribers": Param(
         0,
         "offer a robot's services only once each of its publishers (and the node's /tf) has this many subscribers "
-        "(the simulator's sonar and odom one more: the localization; at most 10 s; the launcher sets 1, the "
-        "recorder), so a recorder started with the graph misses nothing",
+        "(at most 10 s; the launcher sets 1, the recorder), so a recorder started with the graph misses nothing",
         0,
         1000,
     ),
@@ -192,13 +191,10 @@ class MainThreadCalls:
         return value
 
 
-def offer_when_matched(
-    node, port: RobotPort, count: int, offer: Callable[[], None], also=(), more: dict | None = None
-) -> None:
-    """Call ``offer()`` once the publishers of ``port`` (and ``also``) have ``count`` subscribers each.
+def offer_when_matched(node, port: RobotPort, count: int, offer: Callable[[], None], also=()) -> None:
+    """Call ``offer()`` once each publisher of ``port`` and of ``also`` (the node's ``/tf``) has ``count`` subscribers.
 
-    ``also``: e.g. the node's shared ``/tf``; a publisher in ``more`` needs ``count + more[publisher]``; with
-    ``count`` 0 ``offer()`` is called at once.
+    With ``count`` 0 at once.
 
     A steady-clock timer checks (nothing sleeps; with ``use_sim_time`` the ROS clock stands still until the
     first action); after :data:`SUBSCRIBER_WAIT` seconds it offers anyway, with a warning.
@@ -213,8 +209,7 @@ def offer_when_matched(
     def check() -> None:
         if port.offered:
             return
-        more_ = more or {}
-        ready = all(p.get_subscription_count() >= count + more_.get(p, 0) for p in (*port.publishers, *also))
+        ready = all(p.get_subscription_count() >= count for p in (*port.publishers, *also))
         if not ready and time.monotonic() < offer_by:
             return
         if not ready:

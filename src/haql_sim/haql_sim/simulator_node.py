@@ -62,9 +62,7 @@ class SimRobot:
             port.service(ResetRobot, "reset", self._on_reset)
             port.service(Trigger, "republish", self._on_republish)
 
-        # sonar and odom also wait for the localization's subscription: the first reset's pair must reach it
-        more = {self.pub_sonar: 1, self.pub_odom: 1}
-        offer_when_matched(node, port, wait_for_subscribers, offer, also=(node.pub_tf,), more=more)
+        offer_when_matched(node, port, wait_for_subscribers, offer, also=(node.pub_tf,))
 
     # ------------------------------------------------------------------------------------ services
     def _on_execute(self, request, response):
