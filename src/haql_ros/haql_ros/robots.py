@@ -223,6 +223,7 @@ def offer_when_matched(node, port: RobotPort, count: int, offer: Callable[[], No
 
     steady = Clock(clock_type=ClockType.STEADY_TIME)
     holder.append(node.create_timer(0.01, check, clock=steady))
+    port._entities.append((node.destroy_timer, holder[0]))  # a robot removed before it was offered: no timer left
 
 
 class RobotHost:
