@@ -405,11 +405,6 @@ class MclNode(ConfigNode):
             + ("hosting robots (add_robot)" if self.host is not None else f"seed={self.config.seed}")
         )
 
-    @property
-    def mcl(self) -> MonteCarloLocalization | None:
-        """The filter of the node's own robot (None in host mode or before the first sensor pair)."""
-        return self.robot.mcl if self.robot is not None else None
-
     def _add_robot(self, name: str, seed: int) -> MclRobot:
         return MclRobot(self, name, dataclasses.replace(self.config, seed=int(seed)))
 

@@ -264,9 +264,3 @@ class RobotHost:
         robot.close()
         response.success, response.message = True, f"robot {request.name} removed"
         return response
-
-    def close(self) -> None:
-        """Close every hosted robot (node shutdown)."""
-        for robot in self.robots.values():
-            robot.close()
-        self.robots.clear()

@@ -170,12 +170,9 @@ class SimulatorNode(ConfigNode):
         self.add_on_set_parameters_callback(self._on_set_parameters)
         self.pub_map.publish(conv.occupancy_grid_msg(sim.map, conv.stamp_from_ns(robot.first.time_ns if robot else 0)))
         self.host = None
-        self.sim = None
-        if robot is not None:
-            self.robot, self.sim = robot, robot.sim
-        else:
+        self.robot = robot
+        if robot is None:
             sim.close()
-            self.robot = None
             self.host = RobotHost(self, self._add_robot)
         self.get_logger().info(
             f"simulator ready: backend={self.config.backend} map={sim.map.source} "

@@ -176,8 +176,8 @@ def _geometry_and_map(arena: str) -> tuple[dict, str, list[str]]:
     return geometry, str(DEMO_MAP), extra
 
 
-def _graph_run(a, extra: list[str], sessions: int, concurrency: int) -> tuple[int, dict | None]:
-    """One haql-launch run of ``sessions`` sessions (``concurrency`` in flight); (exit code, graph figures)."""
+def _graph_run(a, extra: list[str], sessions: int) -> tuple[int, dict | None]:
+    """One haql-launch run of ``sessions`` sessions (``extra``: more haql-launch flags); (exit code, graph figures)."""
     from .launcher import main as launch
 
     with tempfile.TemporaryDirectory(prefix="haql_bench_") as tmp:
@@ -187,8 +187,7 @@ def _graph_run(a, extra: list[str], sessions: int, concurrency: int) -> tuple[in
                 [
                     *("--algorithms", a.algorithm, "--sessions", str(sessions), "--episodes", str(a.episodes)),
                     *("--max-steps", str(a.max_steps), "--seed", str(a.seed), "--particles", str(a.particles)),
-                    *("--bag", str(bag), "--run-name", "bench", "--concurrency", str(concurrency), "--no-scene"),
-                    "--no-progress",
+                    *("--bag", str(bag), "--run-name", "bench"),
                     *extra,
                 ]
             )
@@ -235,7 +234,7 @@ def _multi_session(a) -> int:
     )
     rows, same_all = [], True
     for k in ks:
-        code, graph = _graph_run(a, extra, a.sessions, k)
+        code, graph = _graph_run(a, ["--concurrency", str(k), "--no-scene", "--no-progress", *extra], a.sessions)
         if graph is None:
             print(
                 f"haql-robot-bench: error: the graph run with --concurrency {k} failed (exit {code})", file=sys.stderr
@@ -271,8 +270,6 @@ def _multi_session(a) -> int:
 @cli_main("haql-robot-bench")
 def main(argv=None) -> int:
     """Console entry point ``haql-robot-bench``."""
-    from .main_job import DEMO_GEOMETRY, DEMO_MAP
-
     p = argparse.ArgumentParser(prog="haql-robot-bench", description=__doc__.splitlines()[0])
     p.add_argument("--algorithm", choices=("q", "haql"), default="q")
     p.add_argument("--episodes", type=int, default=3)
@@ -310,15 +307,7 @@ def main(argv=None) -> int:
             "haql-robot-bench: error: --episodes, --max-steps, --particles and --repeat must be >= 1", file=sys.stderr
         )
         return 2
-    from .launcher import main as launch
-    from ..core.state import GEOMETRY_PARAMETERS
-
-    geometry = {k: p.default for k, p in GEOMETRY_PARAMETERS.items()}
-    map_yaml, extra = "", []
-    if a.arena == "demo":
-        map_yaml = str(DEMO_MAP)
-        geometry.update(DEMO_GEOMETRY)
-        extra = ["--map", map_yaml] + [x for k, v in DEMO_GEOMETRY.items() for x in ("--set", f"{k}={v}")]
+    geometry, map_yaml, extra = _geometry_and_map(a.arena)
     print(
         f"in-process: {a.algorithm}, {a.episodes} episodes, cap {a.max_steps}, seed {a.seed}, "
         f"{a.particles} particles, {a.arena} arena",
@@ -336,44 +325,17 @@ def main(argv=None) -> int:
         f"actions/s (runs: {', '.join(f'{r:.0f}' for r in mine['runs_actions_per_s'])})",
         flush=True,
     )
-    with tempfile.TemporaryDirectory(prefix="haql_bench_") as tmp:
-        bag = Path(tmp) / "bench.mcap"
-        with ChildCpuSampler() as cpu:
-            code = launch(
-                [
-                    "--algorithms",
-                    a.algorithm,
-                    "--sessions",
-                    "1",
-                    "--episodes",
-                    str(a.episodes),
-                    "--max-steps",
-                    str(a.max_steps),
-                    "--seed",
-                    str(a.seed),
-                    "--particles",
-                    str(a.particles),
-                    "--bag",
-                    str(bag),
-                    "--run-name",
-                    "bench",
-                    *extra,
-                ]
-            )
-        if code != 0:
-            print(f"haql-robot-bench: error: the graph run failed (exit {code})", file=sys.stderr)
-            return code
-        graph = graph_rate(bag)
+    code, graph = _graph_run(a, extra, 1)
+    if graph is None:
+        print(f"haql-robot-bench: error: the graph run failed (exit {code})", file=sys.stderr)
+        return code
     same = graph["steps"] == mine["steps"]
     ratio = graph["actions_per_s"] / mine["actions_per_s"]
     print(
         f"graph:      {graph['actions']} actions in {graph['seconds']:.1f} s = "
         f"{graph['actions_per_s']:.0f} actions/s (first to last learning_step, start-up excluded)"
     )
-    nodes = ("simulator", "mcl", "heuristic", "learner", "recorder")
-    per_node = {k: v for k, v in cpu.per_name().items() if k in nodes}
-    graph["cpu_ms_per_action"] = {k: 1e3 * v / graph["actions"] for k, v in sorted(per_node.items())}
-    if per_node:
+    if graph["cpu_ms_per_action"]:
         cells = ", ".join(f"{k} {v:.2f}" for k, v in graph["cpu_ms_per_action"].items())
         print(
             f"graph CPU per action (ms, start-up included): {cells}; total "

@@ -135,6 +135,7 @@ def session_parameters(
     geometry: dict | None = None,
     sim: dict | None = None,
     recorders: int = 1,
+    cloud_every: int = CLOUD_EVERY,
 ) -> dict[str, dict]:
     """ROS parameters of the simulator, mcl, heuristic and learner nodes of one session.
 
@@ -160,7 +161,7 @@ def session_parameters(
             "seed": mcl_seed,
             "wait_for_subscribers": 1,
             **particle_bounds(particles),
-            "particle_cloud_every": CLOUD_EVERY,
+            "particle_cloud_every": int(cloud_every),
             **m,
             **sim_time,
         },
@@ -638,9 +639,8 @@ def main(argv=None) -> int:
                 t = time.perf_counter()
                 bar.start_session(f"{alg} {k}")
                 params = session_parameters(
-                    alg, k, a.seed, learner, a.particles, a.timeout, a.map, geometry, sim, recorders=observers
+                    alg, k, a.seed, learner, a.particles, a.timeout, a.map, geometry, sim, observers, cloud_every
                 )
-                params["mcl"]["particle_cloud_every"] = cloud_every
                 run.run_session(alg, k, params, progress=bar.update)
                 bar.end_session()
                 bar.write(f"haql-launch: {alg} session {k} done in {time.perf_counter() - t:.1f} s")

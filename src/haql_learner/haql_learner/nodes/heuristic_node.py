@@ -97,11 +97,6 @@ class HeuristicNode(ConfigNode):
         else:
             self.robot = HeuristicRobot(self, "")
 
-    @property
-    def heuristic(self):
-        """The last heuristic built for the node's own robot (None in host mode)."""
-        return self.robot.heuristic if self.robot is not None else None
-
     def _structure(self, request) -> StructureFromExploration:
         """The request's records as a StructureFromExploration of this node's state grid (ValueError if mis-sized)."""
         st = StructureFromExploration(self.space)

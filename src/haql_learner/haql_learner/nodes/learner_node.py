@@ -390,7 +390,6 @@ class LearnerNode(ConfigNode):
         self.single = None
         if not self.runs:  # one session in the node's namespace, driven from the main thread
             self.single = LearnerRun(self, "", self.config.algorithm, int(self.p["session"]), self.executor_)
-            self.env = self.single.env
 
     # ------------------------------------------------------------------------------------ progress
     def count(self, actions: int = 0, episodes: int = 0, runs: int = 0) -> None:
